@@ -1,0 +1,60 @@
+# make demo  : set everything up and run the main job
+# make test  : set everything up and run every test
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+BUILD := build
+APT_PACKAGES := cmake libsundials-dev python3-venv
+
+.PHONY: all deps venv build demo test test-c test-py lint bench clean
+
+all: build
+
+# System packages: installed with apt-get when running as root, otherwise named.
+deps:
+	@missing=""; \
+	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
+	[ -f /usr/include/cvode/cvode.h ] || missing="$$missing libsundials-dev"; \
+	$(PYTHON) -c 'import ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	if [ -n "$$missing" ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing:$$missing"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	  else \
+	    echo "missing system packages:$$missing"; \
+	    echo "install them with: sudo apt-get install -y$$missing"; exit 1; \
+	  fi; \
+	fi
+
+$(VENV)/.installed: pyproject.toml | deps
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test]'
+	touch $@
+
+venv: $(VENV)/.installed
+
+build: deps
+	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	cmake --build $(BUILD) -j 2
+
+demo: venv build
+	$(PY) -m harness.demo
+
+test-c: build
+	ctest --test-dir $(BUILD) --output-on-failure
+
+test-py: venv build
+	$(PY) -m pytest -q
+
+lint: venv
+	$(PY) -m ruff check harness tests bench
+
+test: test-c lint test-py
+
+bench: venv build
+	$(PY) bench/kernels.py
+
+clean:
+	rm -rf $(BUILD) $(VENV)

@@ -1,0 +1,201 @@
+/*
+ * aba.c: forward dynamics by Featherstone's articulated-body algorithm, O(n).
+ *
+ * Spatial vectors in body coordinates, motion [w; v] (v: velocity of the
+ * frame origin), force [n; f]. Each joint moves along S = [z; 0] (revolute)
+ * or [0; z] (prismatic), so U = I^A S is one column of I^A and D one entry.
+ * A 6x6 inertia is kept as its 3x3 blocks [[A, B], [B^T, C]].
+ *
+ *  1. outward: v_i = X_i v_{i-1} + S qd_i,  c_i = v_i x S qd_i,
+ *              I^A_i = I_i,  p^A_i = v_i x* I_i v_i
+ *  2. inward:  U = I^A S, D = S^T U + armature, u = tau - S^T p^A,
+ *              I^a = I^A - U U^T / D,  p^a = p^A + I^a c + U u / D,
+ *              I^A_{i-1} += X^T I^a X,  p^A_{i-1} += X^T p^a
+ *  3. outward: a' = X a_{i-1} + c,  qdd = (u - U^T a') / D,  a = a' + S qdd,
+ *              with a_0 = [0; -g] (gravity as base acceleration).
+ */
+#include "model_internal.h"
+
+/* work_A slots per body */
+enum { O_R = 0, O_P = 9, O_A = 12, O_B = 21, O_C = 30, O_PA = 39, O_C6 = 45, O_U = 51, O_D = 57, O_u = 58, O_V = 59,
+       SLOT = 65 };
+
+/* [n; f] = I [w; v] with blocks A, B, C */
+static inline void inertia_apply(const double *A, const double *B, const double *C, const double *w,
+                                 const double *v, double *nn, double *f)
+{
+    double t[3];
+    m3_mul_v(nn, A, w);
+    m3_mul_v(t, B, v);
+    v3_add(nn, nn, t);
+    m3t_mul_v(f, B, w);
+    m3_mul_v(t, C, v);
+    v3_add(f, f, t);
+}
+
+/* Parent += X^T I X for rotation R (parent <- child) and offset P. */
+static void inertia_to_parent(const double *R, const double *P, const double *A, const double *B, const double *C,
+                              double *Ap, double *Bp, double *Cp)
+{
+    double A1[9], B1[9], C1[9], PC[9], T[9];
+    m3_congruence(A1, R, A);
+    m3_congruence(B1, R, B);
+    m3_congruence(C1, R, C);
+    /* PC = [P]x C1 */
+    for (int k = 0; k < 3; ++k) {
+        const double c0 = C1[k], c1 = C1[3 + k], c2 = C1[6 + k];
+        PC[k] = P[1] * c2 - P[2] * c1;
+        PC[3 + k] = P[2] * c0 - P[0] * c2;
+        PC[6 + k] = P[0] * c1 - P[1] * c0;
+    }
+    /* T = B1 [P]x  (row r of B1 crossed: (B1 [P]x)_{rk} = (b_r x ... ) ) */
+    for (int r = 0; r < 3; ++r) {
+        const double b0 = B1[3 * r], b1 = B1[3 * r + 1], b2 = B1[3 * r + 2];
+        /* [P]x = [[0,-P2,P1],[P2,0,-P0],[-P1,P0,0]] */
+        T[3 * r] = b1 * P[2] - b2 * P[1];
+        T[3 * r + 1] = -b0 * P[2] + b2 * P[0];
+        T[3 * r + 2] = b0 * P[1] - b1 * P[0];
+    }
+    /* A_p = A1 - B1[P]x + [P]x B1^T - [P]x C1 [P]x ;  [P]x B1^T = -(B1 [P]x)^T */
+    for (int r = 0; r < 3; ++r) {
+        for (int k = 0; k < 3; ++k) {
+            /* ([P]x C1 [P]x)_{rk} = (PC [P]x)_{rk} */
+            const double *pc = PC + 3 * r;
+            double pcp;
+            if (k == 0) pcp = pc[1] * P[2] - pc[2] * P[1];
+            else if (k == 1) pcp = -pc[0] * P[2] + pc[2] * P[0];
+            else pcp = pc[0] * P[1] - pc[1] * P[0];
+            Ap[3 * r + k] += A1[3 * r + k] - T[3 * r + k] - T[3 * k + r] - pcp;
+            Bp[3 * r + k] += B1[3 * r + k] + PC[3 * r + k];
+            Cp[3 * r + k] += C1[3 * r + k];
+        }
+    }
+}
+
+int manip_aba(manip_model *m, const double *q, const double *qd, const double *tau, double *qdd)
+{
+    int rc = manip_check_ready(m, q, m->n, "q");
+    if (!rc) rc = manip_check_ready(m, qd, m->n, "qd");
+    if (!rc) rc = manip_check_ready(m, tau, m->n, "tau");
+    if (rc) return rc;
+    const int n = m->n;
+    double *ws = work_A(m);
+
+    /* pass 1 */
+    double w[3] = {0, 0, 0}, v[3] = {0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+        const manip_body *b = &m->body[i];
+        double *s = ws + SLOT * i;
+        double *R = s + O_R, *P = s + O_P, *A = s + O_A, *B = s + O_B, *C = s + O_C, *pA = s + O_PA, *c6 = s + O_C6;
+        double *vi = s + O_V;
+        body_local(b, q[i], R, P);
+        double t[3], wi[3], vv[3];
+        v3_cross(t, w, P);
+        v3_add(t, t, v);
+        m3t_mul_v(vv, R, t);
+        m3t_mul_v(wi, R, w);
+        const double qdi = qd[i];
+        if (b->type == MANIP_REVOLUTE) {
+            wi[2] += qdi;
+            /* c = [w x qd z; v x qd z] */
+            v3_set(c6, wi[1] * qdi, -wi[0] * qdi, 0.0);
+            v3_set(c6 + 3, vv[1] * qdi, -vv[0] * qdi, 0.0);
+        } else {
+            vv[2] += qdi;
+            v3_set(c6, 0.0, 0.0, 0.0);
+            v3_set(c6 + 3, wi[1] * qdi, -wi[0] * qdi, 0.0);
+        }
+        v3_copy(w, wi);
+        v3_copy(v, vv);
+        v3_copy(vi, wi);
+        v3_copy(vi + 3, vv);
+        /* I_i: A = I_O, B = [h]x, C = m 1 */
+        const double *h = b->mcom, *cm = b->com, cc = v3_dot(cm, cm);
+        for (int r = 0; r < 3; ++r)
+            for (int k = 0; k < 3; ++k) {
+                A[3 * r + k] = b->Ic[3 * r + k] + b->mass * ((r == k ? cc : 0.0) - cm[r] * cm[k]);
+                C[3 * r + k] = r == k ? b->mass : 0.0;
+            }
+        B[0] = 0; B[1] = -h[2]; B[2] = h[1];
+        B[3] = h[2]; B[4] = 0; B[5] = -h[0];
+        B[6] = -h[1]; B[7] = h[0]; B[8] = 0;
+        /* pA = v x* (I v) = [w x n + v x f; w x f] */
+        double nn[3], f[3];
+        inertia_apply(A, B, C, w, v, nn, f);
+        v3_cross(pA, w, nn);
+        v3_cross_add(pA, v, f);
+        v3_cross(pA + 3, w, f);
+    }
+
+    /* pass 2 */
+    for (int i = n - 1; i >= 0; --i) {
+        const manip_body *b = &m->body[i];
+        double *s = ws + SLOT * i;
+        double *A = s + O_A, *B = s + O_B, *C = s + O_C, *pA = s + O_PA, *U = s + O_U;
+        /* U = I^A S: column 2 (revolute) or 5 (prismatic) of [[A,B],[B^T,C]] */
+        if (b->type == MANIP_REVOLUTE) {
+            v3_set(U, A[2], A[5], A[8]);
+            v3_set(U + 3, B[6], B[7], B[8]); /* column 2 of B^T = row 2 of B */
+        } else {
+            v3_set(U, B[2], B[5], B[8]);
+            v3_set(U + 3, C[2], C[5], C[8]);
+        }
+        const int k = b->type == MANIP_REVOLUTE ? 2 : 5;
+        const double D = U[k] + b->armature;
+        s[O_D] = D;
+        s[O_u] = tau[i] - pA[k];
+        if (i == 0) break;
+        const double invD = 1.0 / D, uD = s[O_u] * invD;
+        /* I^a = I^A - U U^T / D */
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 3; ++c) {
+                A[3 * r + c] -= U[r] * U[c] * invD;
+                B[3 * r + c] -= U[r] * U[3 + c] * invD;
+                C[3 * r + c] -= U[3 + r] * U[3 + c] * invD;
+            }
+        /* p^a = p^A + I^a c + U u / D */
+        double nn[3], f[3];
+        const double *c6 = s + O_C6;
+        inertia_apply(A, B, C, c6, c6 + 3, nn, f);
+        double pa[6];
+        for (int r = 0; r < 3; ++r) {
+            pa[r] = pA[r] + nn[r] + U[r] * uD;
+            pa[3 + r] = pA[3 + r] + f[r] + U[3 + r] * uD;
+        }
+        /* parent += X^T I^a X, X^T p^a = [R n + P x R f; R f] */
+        double *sp = ws + SLOT * (i - 1);
+        const double *R = s + O_R, *P = s + O_P;
+        inertia_to_parent(R, P, A, B, C, sp + O_A, sp + O_B, sp + O_C);
+        double Rn[3], Rf[3];
+        m3_mul_v(Rn, R, pa);
+        m3_mul_v(Rf, R, pa + 3);
+        v3_cross_add(Rn, P, Rf);
+        v3_add(sp + O_PA, sp + O_PA, Rn);
+        v3_add(sp + O_PA + 3, sp + O_PA + 3, Rf);
+    }
+
+    /* pass 3 */
+    double al[3] = {0, 0, 0}, a[3];
+    v3_scale(a, m->gravity, -1.0);
+    for (int i = 0; i < n; ++i) {
+        const manip_body *b = &m->body[i];
+        const double *s = ws + SLOT * i, *R = s + O_R, *P = s + O_P, *U = s + O_U, *c6 = s + O_C6;
+        double t[3], ai[3], ali[3];
+        v3_cross(t, al, P);
+        v3_add(t, t, a);
+        m3t_mul_v(ai, R, t);
+        m3t_mul_v(ali, R, al);
+        v3_add(ali, ali, c6);
+        v3_add(ai, ai, c6 + 3);
+        const double qddi = (s[O_u] - v3_dot(U, ali) - v3_dot(U + 3, ai)) / s[O_D];
+        qdd[i] = qddi;
+        if (b->type == MANIP_REVOLUTE) ali[2] += qddi;
+        else ai[2] += qddi;
+        v3_copy(al, ali);
+        v3_copy(a, ai);
+    }
+    for (int i = 0; i < n; ++i)
+        if (!isfinite(qdd[i]))
+            return manip_fail(m, MANIP_ESINGULAR, "articulated inertia is singular at joint %d", i + 1);
+    return MANIP_OK;
+}

@@ -1,0 +1,125 @@
+/*
+ * friction.c: joint friction (lecture, "Friction"), a passive force kept in
+ * its own place.
+ *   viscous:  tau_f = c_v qd
+ *   Coulomb:  tau_f = c sgn(qd), c = static coefficient at rest, dynamic while sliding,
+ *             with an optional Stribeck curve c(qd) = c_d + (c_s - c_d) exp(-(qd/v_s)^2)
+ *   smooth:   sgn(qd) -> tanh(qd / v_eps), no events
+ *   stick-slip: a stuck joint holds (qdd_i = 0); its friction is the reaction
+ *             from the torque balance, valid while |tau_f_i| <= c_s.
+ * Sign convention: tau = M qdd + V + G + tau_f (friction on the left, as in the lecture).
+ */
+#include "linalg.h"
+#include "model_internal.h"
+
+static double coulomb_level(const manip_friction *f, double qd)
+{
+    if (f->stribeck_velocity > 0.0) {
+        const double r = qd / f->stribeck_velocity;
+        return f->coulomb + (f->static_ - f->coulomb) * exp(-r * r);
+    }
+    return f->coulomb;
+}
+
+double manip_friction_sliding(const manip_friction *f, double qd, double dir)
+{
+    const double s = qd > 0.0 ? 1.0 : (qd < 0.0 ? -1.0 : (dir > 0.0 ? 1.0 : (dir < 0.0 ? -1.0 : 0.0)));
+    return f->viscous * qd + s * coulomb_level(f, qd);
+}
+
+double manip_friction_smooth(const manip_friction *f, double qd)
+{
+    return f->viscous * qd + tanh(qd / f->smooth_velocity) * coulomb_level(f, qd);
+}
+
+int manip_friction_torques(manip_model *m, int kind, const double *qd, double *tau_f)
+{
+    int rc = manip_check_ready(m, qd, m->n, "qd");
+    if (rc) return rc;
+    for (int i = 0; i < m->n; ++i) {
+        const manip_friction *f = &m->joint[i].friction;
+        switch (kind) {
+        case MANIP_FRICTION_NONE: tau_f[i] = 0.0; break;
+        case MANIP_FRICTION_SMOOTH: tau_f[i] = manip_friction_smooth(f, qd[i]); break;
+        default:
+            return manip_fail(m, MANIP_EINVAL,
+                              "friction model %d has no closed form: use manip_stick_slip_solve for stick-slip", kind);
+        }
+    }
+    return MANIP_OK;
+}
+
+int manip_stick_slip_solve(manip_model *m, const double *q, const double *qd, const double *tau, const int *stuck,
+                           const double *dir, double *qdd, double *tau_f)
+{
+    int rc = manip_check_ready(m, tau, m->n, "tau");
+    if (rc) return rc;
+    const int n = m->n;
+    double *M = work_S(m), *Mff = M + n * n, *b = Mff + n * n, *x = b + n;
+    int slide[MANIP_MAX_DOF], ns = 0;
+    if ((rc = manip_bias(m, q, qd, b)) || (rc = manip_mass_matrix(m, q, M))) return rc;
+    for (int i = 0; i < n; ++i) {
+        b[i] = tau[i] - b[i]; /* b = tau - V - G */
+        qdd[i] = 0.0;
+        if (!stuck[i]) {
+            slide[ns++] = i;
+            tau_f[i] = manip_friction_sliding(&m->joint[i].friction, qd[i], dir ? dir[i] : 0.0);
+        }
+    }
+    /* sliding block: M_FF qdd_F = b_F - tau_f_F  (qdd_S = 0) */
+    for (int a = 0; a < ns; ++a) {
+        x[a] = b[slide[a]] - tau_f[slide[a]];
+        for (int c = 0; c < ns; ++c) Mff[a * ns + c] = M[slide[a] * n + slide[c]];
+    }
+    if (ns > 0) {
+        const int bad = chol_factor(Mff, ns, ns);
+        if (bad) return manip_fail(m, MANIP_ESINGULAR, "mass matrix of the sliding joints is not positive definite");
+        chol_solve(Mff, ns, ns, x);
+        for (int a = 0; a < ns; ++a) qdd[slide[a]] = x[a];
+    }
+    /* stuck joints: tau_f_S = b_S - M_SF qdd_F */
+    for (int i = 0; i < n; ++i) {
+        if (!stuck[i]) continue;
+        double s = b[i];
+        for (int a = 0; a < ns; ++a) s -= M[i * n + slide[a]] * x[a];
+        tau_f[i] = s;
+    }
+    return MANIP_OK;
+}
+
+void manip_stick_slip_indicators(const manip_model *m, const int *stuck, const double *qd, const double *tau_f,
+                                 double *g)
+{
+    for (int i = 0; i < m->n; ++i)
+        g[i] = stuck[i] ? m->joint[i].friction.static_ - fabs(tau_f[i]) : qd[i];
+}
+
+int manip_stick_slip_modes(manip_model *m, const double *q, const double *qd, const double *tau, int *stuck,
+                           double *dir, double *qdd, double *tau_f, int *released)
+{
+    int rc = manip_check_ready(m, qd, m->n, "qd");
+    if (rc) return rc;
+    const int n = m->n;
+    int count = 0;
+    for (int i = 0; i < n; ++i)
+        if (qd[i] != 0.0) stuck[i] = 0;
+    /* Release the most violated stuck joint until every stuck joint holds; each
+     * joint is released at most once, so this ends after at most n solves. */
+    for (;;) {
+        rc = manip_stick_slip_solve(m, q, qd, tau, stuck, dir, qdd, tau_f);
+        if (rc) return rc;
+        int worst = -1;
+        double excess = 0.0;
+        for (int i = 0; i < n; ++i) {
+            if (!stuck[i]) continue;
+            const double e = fabs(tau_f[i]) - m->joint[i].friction.static_;
+            if (e > excess) { excess = e; worst = i; }
+        }
+        if (worst < 0) break;
+        stuck[worst] = 0;
+        dir[worst] = tau_f[worst] > 0.0 ? 1.0 : -1.0;
+        ++count;
+    }
+    if (released) *released = count;
+    return MANIP_OK;
+}

@@ -1,0 +1,83 @@
+/*
+ * linalg.c: Cholesky and LU for the core's small dense systems.
+ */
+#include "linalg.h"
+
+#include <math.h>
+
+int chol_factor(double *A, int n, int lda)
+{
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * lda + j];
+        for (int k = 0; k < j; ++k) d -= A[j * lda + k] * A[j * lda + k];
+        if (!(d > 0.0)) return j + 1;
+        const double l = sqrt(d), inv = 1.0 / l;
+        A[j * lda + j] = l;
+        for (int i = j + 1; i < n; ++i) {
+            double s = A[i * lda + j];
+            for (int k = 0; k < j; ++k) s -= A[i * lda + k] * A[j * lda + k];
+            A[i * lda + j] = s * inv;
+        }
+    }
+    return 0;
+}
+
+void chol_solve(const double *L, int n, int lda, double *b)
+{
+    for (int i = 0; i < n; ++i) {
+        double s = b[i];
+        for (int k = 0; k < i; ++k) s -= L[i * lda + k] * b[k];
+        b[i] = s / L[i * lda + i];
+    }
+    for (int i = n - 1; i >= 0; --i) {
+        double s = b[i];
+        for (int k = i + 1; k < n; ++k) s -= L[k * lda + i] * b[k];
+        b[i] = s / L[i * lda + i];
+    }
+}
+
+int lu_factor(double *A, int n, int *piv)
+{
+    for (int k = 0; k < n; ++k) {
+        int p = k;
+        double best = fabs(A[k * n + k]);
+        for (int i = k + 1; i < n; ++i)
+            if (fabs(A[i * n + k]) > best) { best = fabs(A[i * n + k]); p = i; }
+        piv[k] = p;
+        if (best == 0.0) return k + 1;
+        if (p != k)
+            for (int j = 0; j < n; ++j) { const double t = A[k * n + j]; A[k * n + j] = A[p * n + j]; A[p * n + j] = t; }
+        const double inv = 1.0 / A[k * n + k];
+        for (int i = k + 1; i < n; ++i) {
+            const double l = A[i * n + k] * inv;
+            A[i * n + k] = l;
+            for (int j = k + 1; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
+        }
+    }
+    return 0;
+}
+
+void lu_solve(const double *LU, int n, const int *piv, double *b)
+{
+    for (int k = 0; k < n; ++k)
+        if (piv[k] != k) { const double t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+    for (int i = 0; i < n; ++i)
+        for (int k = 0; k < i; ++k) b[i] -= LU[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; --i) {
+        for (int k = i + 1; k < n; ++k) b[i] -= LU[i * n + k] * b[k];
+        b[i] /= LU[i * n + i];
+    }
+}
+
+void lu_solve_t(const double *LU, int n, const int *piv, double *b)
+{
+    /* A = P^T L U  =>  A^T x = U^T L^T P x = b */
+    for (int i = 0; i < n; ++i) {
+        for (int k = 0; k < i; ++k) b[i] -= LU[k * n + i] * b[k];
+        b[i] /= LU[i * n + i];
+    }
+    for (int i = n - 1; i >= 0; --i)
+        for (int k = i + 1; k < n; ++k) b[i] -= LU[k * n + i] * b[k];
+    for (int k = n - 1; k >= 0; --k)
+        if (piv[k] != k) { const double t = b[k]; b[k] = b[piv[k]]; b[piv[k]] = t; }
+}

@@ -1,0 +1,77 @@
+"""The `manip` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from . import __version__
+from .core import CoreError, Dynamics
+from .robots import resolve
+from .urdf import URDFError
+
+
+def _floats(text: str | None, n: int, name: str) -> np.ndarray:
+    if text is None:
+        return np.zeros(n)
+    vals = np.array([float(v) for v in text.replace(",", " ").split()])
+    if vals.shape != (n,):
+        raise ValueError(f"--{name} needs {n} values, got {len(vals)}")
+    return vals
+
+
+def _lock(items: list[str]) -> dict[str, float]:
+    out = {}
+    for it in items:
+        name, _, val = it.partition("=")
+        if not val:
+            raise ValueError(f"--lock expects JOINT=VALUE, got {it!r}")
+        out[name] = float(val)
+    return out
+
+
+def cmd_dynamics(args: argparse.Namespace) -> int:
+    robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
+    dyn = Dynamics(robot)
+    q0 = np.array(robot.q0) if robot.q0 else np.zeros(robot.n)
+    q = _floats(args.q, robot.n, "q") if args.q else q0
+    qd = _floats(args.qd, robot.n, "qd")
+    np.set_printoptions(precision=6, suppress=True, linewidth=120)
+    print(f"robot {robot.name}: n = {robot.n} ({', '.join(robot.joint_names)})")
+    print(f"q  = {q}\nqd = {qd}")
+    print(f"M(q) =\n{dyn.mass_matrix(q)}")
+    print(f"V(q, qd) = {dyn.coriolis(q, qd)}")
+    print(f"G(q) = {dyn.gravity(q)}")
+    print(f"qdd(tau = 0) = {dyn.aba(q, qd, np.zeros(robot.n))}")
+    k, u = dyn.energy(q, qd)
+    print(f"kinetic energy = {k:.6g} J, potential energy = {u:.6g} J")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="manip", description="Manipulator dynamics: the FMU and its harness")
+    p.add_argument("--version", action="version", version=f"manip {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    d = sub.add_parser("dynamics", help="print M, V, G and qdd of a robot at a state")
+    d.add_argument("robot", help="preset (rr, rp) or a .urdf file")
+    d.add_argument("--q", help="joint positions, space or comma separated (default: the robot's q0)")
+    d.add_argument("--qd", help="joint velocities (default: zero)")
+    d.add_argument("--tip", help="URDF: the link that ends the chain")
+    d.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="URDF: lock a joint")
+    d.set_defaults(func=cmd_dynamics)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except (CoreError, URDFError, ValueError, FileNotFoundError) as e:
+        print(f"manip: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,92 @@
+"""Robot description: the parameters the C core and the FMU take.
+
+A robot is a serial chain of joints. Joint i carries the frame convention that
+places link frame i relative to link frame i-1 (classic DH, Craig's modified DH
+or a URDF origin + axis), its rotor inertia and its friction; link i carries
+mass, centre of mass and the inertia tensor about the centre of mass, both in
+link frame i.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+JointType = Literal["revolute", "prismatic"]
+FrameKind = Literal["dh", "mdh", "urdf"]
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Friction:
+    """tau_f = viscous*qd + sgn(qd)*(coulomb + (static - coulomb)*exp(-(qd/vs)^2))."""
+
+    viscous: float = 0.0
+    coulomb: float = 0.0
+    static: float = 0.0
+    stribeck_velocity: float = 0.0
+    smooth_velocity: float = 1e-3
+
+
+@dataclass(frozen=True)
+class Joint:
+    type: JointType = "revolute"
+    frame: FrameKind = "mdh"
+    # DH / MDH constants (for MDH, a and alpha are Craig's a_{i-1}, alpha_{i-1})
+    a: float = 0.0
+    alpha: float = 0.0
+    d: float = 0.0
+    theta: float = 0.0
+    # URDF joint origin and axis
+    xyz: Vec3 = (0.0, 0.0, 0.0)
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+    axis: Vec3 = (0.0, 0.0, 1.0)
+    armature: float = 0.0
+    friction: Friction = field(default_factory=Friction)
+    name: str = ""
+    lower: float = -math.inf
+    upper: float = math.inf
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float = 1.0
+    com: Vec3 = (0.0, 0.0, 0.0)
+    # Ixx Iyy Izz Ixy Ixz Iyz about the COM, link axes (URDF sign convention)
+    inertia: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class Robot:
+    name: str
+    joints: tuple[Joint, ...]
+    links: tuple[Link, ...]
+    gravity: Vec3 = (0.0, 0.0, -9.81)
+    tool_xyz: Vec3 = (0.0, 0.0, 0.0)
+    tool_rpy: Vec3 = (0.0, 0.0, 0.0)
+    payload_mass: float = 0.0
+    payload_com: Vec3 = (0.0, 0.0, 0.0)
+    q0: tuple[float, ...] = ()
+    source: str = ""  # where the parameters come from (citation or file)
+    urdf: str = ""  # URDF text, when the robot came from one
+
+    def __post_init__(self) -> None:
+        if len(self.joints) != len(self.links):
+            raise ValueError(f"{self.name}: {len(self.joints)} joints but {len(self.links)} links")
+        if self.q0 and len(self.q0) != len(self.joints):
+            raise ValueError(f"{self.name}: q0 has {len(self.q0)} entries for {len(self.joints)} joints")
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [j.name or f"joint{i + 1}" for i, j in enumerate(self.joints)]
+
+    def with_friction(self, friction: Friction | list[Friction]) -> Robot:
+        fr = friction if isinstance(friction, list) else [friction] * self.n
+        return replace(self, joints=tuple(replace(j, friction=f) for j, f in zip(self.joints, fr, strict=True)))
