@@ -53,7 +53,10 @@ lint: venv
 
 test: test-c lint test-py
 
+# The benchmark compiles Pinocchio header-only against Debian's Eigen.
 bench: venv build
+	@[ -d /usr/include/eigen3 ] || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq libeigen3-dev >/dev/null; } || \
+	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py
 
 clean:

@@ -46,7 +46,7 @@ target_link_libraries(test_core PRIVATE manipcore m)
 target_include_directories(test_core PRIVATE core)
 add_test(NAME core_rr_closed_form COMMAND test_core)
 
-# ---- kernel benchmark driver (bench/kernels.py runs it) -------------------
-add_executable(bench_kernels ../bench/bench_kernels.c)
+# ---- kernel timing loops (bench/kernels.py loads them) -----------------------
+add_library(bench_kernels SHARED ../bench/bench_kernels.c)
 target_link_libraries(bench_kernels PRIVATE manipcore m)
 target_include_directories(bench_kernels PRIVATE core)
