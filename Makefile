@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 APT_PACKAGES := cmake libsundials-dev python3-venv
 
-.PHONY: all deps venv build demo test test-c test-py lint bench clean
+.PHONY: all deps venv build fmus demo test test-c test-py lint bench clean
 
 all: build
 
@@ -35,11 +35,18 @@ $(VENV)/.installed: pyproject.toml | deps
 
 venv: $(VENV)/.installed
 
-build: deps
-	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+FMI_HEADERS = $$($(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
+
+build: venv
+	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" >/dev/null
 	cmake --build $(BUILD) -j 2
 
-demo: venv build
+# The presets as FMUs, FMI 2.0 and 3.0, in build/fmus/
+fmus: build
+	@for r in rr rp puma560 panda; do for v in 2 3; do \
+	  $(VENV)/bin/manip build $$r -o $(BUILD)/fmus/$$r-fmi$$v.fmu --fmi $$v || exit 1; done; done
+
+demo: fmus
 	$(PY) -m harness.demo
 
 test-c: build

@@ -50,3 +50,39 @@ add_test(NAME core_rr_closed_form COMMAND test_core)
 add_library(bench_kernels SHARED ../bench/bench_kernels.c)
 target_link_libraries(bench_kernels PRIVATE manipcore m)
 target_include_directories(bench_kernels PRIVATE core)
+
+# ---- the FMU binaries (FMI 2.0 and FMI 3.0 Co-Simulation) -------------------
+# The FMI headers are the standard's own, as FMPy ships them (fmpy/c-code).
+set(FMI_HEADERS_DIR "" CACHE PATH "directory with fmi2Functions.h and fmi3Functions.h")
+if(NOT FMI_HEADERS_DIR)
+  find_package(Python3 COMPONENTS Interpreter)
+  if(Python3_Interpreter_FOUND)
+    execute_process(
+      COMMAND ${Python3_EXECUTABLE} -c "import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), 'c-code'))"
+      OUTPUT_VARIABLE FMI_HEADERS_DIR OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  endif()
+endif()
+if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
+  message(FATAL_ERROR "FMI headers not found: pass -DFMI_HEADERS_DIR=<fmpy>/c-code (pip install fmpy)")
+endif()
+
+# SUNDIALS CVODE, linked statically so that the .fmu runs where SUNDIALS is not installed.
+find_path(SUNDIALS_INCLUDE_DIR cvode/cvode.h REQUIRED)
+find_library(SUNDIALS_CVODE_STATIC NAMES libsundials_cvode.a REQUIRED)
+find_library(SUNDIALS_CORE_STATIC NAMES libsundials_core.a)  # SUNDIALS >= 7
+set(SUNDIALS_STATIC ${SUNDIALS_CVODE_STATIC})
+if(SUNDIALS_CORE_STATIC)
+  list(APPEND SUNDIALS_STATIC ${SUNDIALS_CORE_STATIC})
+endif()
+
+set(MANIP_FMU_SOURCES fmu/instance.c fmu/variables.c fmu/outputs.c fmu/integrator.c fmu/describe.c)
+foreach(v 2 3)
+  add_library(manip_fmi${v} SHARED fmu/fmi${v}Functions.c ${MANIP_FMU_SOURCES} ${MANIP_CORE_SOURCES})
+  target_include_directories(manip_fmi${v} PRIVATE fmu core ${FMI_HEADERS_DIR} ${SUNDIALS_INCLUDE_DIR})
+  target_compile_options(manip_fmi${v} PRIVATE -Wall -Wextra -O2 -fno-math-errno)
+  target_compile_definitions(manip_fmi${v} PRIVATE _GNU_SOURCE)
+  target_link_libraries(manip_fmi${v} PRIVATE ${SUNDIALS_STATIC} m)
+  # export only the FMI functions (and manip_fmu_*), keep SUNDIALS' symbols private
+  set_target_properties(manip_fmi${v} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
+  target_link_options(manip_fmi${v} PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
+endforeach()

@@ -10,6 +10,8 @@ import numpy as np
 from . import __version__
 from .core import CoreError, Dynamics
 from .robots import resolve
+from .dh_table import DHTableError
+from .fmu_build import BuildError, build_fmu
 from .urdf import URDFError
 
 
@@ -50,16 +52,34 @@ def cmd_dynamics(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_build(args: argparse.Namespace) -> int:
+    robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
+    out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction)
+    print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation")
+    return 0
+
+
+def _robot_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("robot", help="preset (rr, rp, puma560, panda), a .urdf file or a DH table (.toml/.yaml)")
+    p.add_argument("--tip", help="URDF: the link that ends the chain (on a branched tree)")
+    p.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="URDF: lock a joint")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="manip", description="Manipulator dynamics: the FMU and its harness")
     p.add_argument("--version", action="version", version=f"manip {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
+    b = sub.add_parser("build", help="package a robot as an FMU")
+    _robot_args(b)
+    b.add_argument("-o", "--output", required=True, help="the .fmu to write")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
+    b.add_argument("--friction", choices=("none", "smooth", "stick_slip"), default="stick_slip",
+                   help="start value of the friction_model parameter (default stick_slip)")
+    b.set_defaults(func=cmd_build)
     d = sub.add_parser("dynamics", help="print M, V, G and qdd of a robot at a state")
-    d.add_argument("robot", help="preset (rr, rp) or a .urdf file")
+    _robot_args(d)
     d.add_argument("--q", help="joint positions, space or comma separated (default: the robot's q0)")
     d.add_argument("--qd", help="joint velocities (default: zero)")
-    d.add_argument("--tip", help="URDF: the link that ends the chain")
-    d.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="URDF: lock a joint")
     d.set_defaults(func=cmd_dynamics)
     return p
 
@@ -68,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (CoreError, URDFError, ValueError, FileNotFoundError) as e:
+    except (CoreError, URDFError, DHTableError, BuildError, ValueError, FileNotFoundError) as e:
         print(f"manip: error: {e}", file=sys.stderr)
         return 2
 

@@ -108,9 +108,9 @@ class _Body:
         Sc = self.S - self.m * np.outer(c, c)
         I = np.trace(Sc) * np.eye(3) - Sc
         return Link(
-            mass=self.m,
+            mass=float(self.m),
             com=(float(c[0]), float(c[1]), float(c[2])),
-            inertia=(I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]),
+            inertia=tuple(float(x) for x in (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])),  # type: ignore[arg-type]
             name=name,
         )
 

@@ -1,0 +1,50 @@
+/*
+ * describe.c: print the variable table for `manip build`, which renders it
+ * as modelDescription.xml (FMI 2 or 3). One line per variable, tab-separated:
+ *   vr  name  type  causality  variability  unit  start  description  declaredType
+ */
+#include "instance.h"
+
+#include <stdio.h>
+
+static const char *type_name[] = {"Real", "Integer", "Boolean", "Enumeration"};
+static const char *caus_name[] = {"parameter", "input", "output", "independent"};
+static const char *var_name[] = {"fixed", "continuous", "discrete", "constant"};
+
+static void collect(void *env, int status, const char *cat, const char *msg)
+{
+    (void)status; (void)cat;
+    FILE *err = env;
+    fprintf(err, "%s\n", msg);
+}
+
+/* Returns 0 on success; on failure the reason is written to `err_path`'s stream (stderr if NULL). */
+__attribute__((visibility("default"))) int manip_fmu_describe(const char *resource_dir, const char *out_path)
+{
+    fmu_instance *fi = fmu_instantiate("describe", resource_dir, collect, stderr, 1);
+    if (!fi) return 1;
+    FILE *f = fopen(out_path, "w");
+    if (!f) { fmu_free(fi); return 2; }
+    fprintf(f, "n\t%d\n", fi->n);
+    for (int k = 0; k < fi->nvars; ++k) {
+        const fmu_var *x = &fi->vars[k];
+        const double start = x->real ? *x->real : (double)*x->integer;
+        fprintf(f, "%d\t%s\t%s\t%s\t%s\t%s\t%.17g\t%s\t%s\n", k, x->name, type_name[x->type], caus_name[x->causality],
+                var_name[x->variability], x->unit ? x->unit : "", start, x->description,
+                x->declared ? x->declared : "");
+    }
+    fclose(f);
+    /* validate the start values as ExitInitializationMode would */
+    const int bad = manip_finalize(fi->model);
+    if (bad) fprintf(stderr, "invalid parameter: %s\n", manip_error(fi->model));
+    fmu_free(fi);
+    return bad ? 3 : 0;
+}
+
+/* Solver statistics for drivers and benchmarks: CVODE steps, RHS calls, root-function calls, friction events. */
+__attribute__((visibility("default"))) void manip_fmu_statistics(void *instance, long out[4])
+{
+    const fmu_instance *fi = instance;
+    fmu_integrator_stats(fi, out);
+    out[3] = fi->friction_events;
+}

@@ -1,0 +1,361 @@
+/*
+ * fmi2Functions.c: the FMI 2.0 Co-Simulation interface, a thin layer over instance.c.
+ */
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "instance.h"
+
+typedef struct {
+    fmi2CallbackFunctions cb;
+    char *name;
+} fmi2_env;
+
+static void fmi2_logger(void *env, int status, const char *category, const char *message)
+{
+    fmi2_env *e = env;
+    if (e && e->cb.logger) e->cb.logger(e->cb.componentEnvironment, e->name, (fmi2Status)status, category, "%s", message);
+}
+
+#define INSTANCE(fn)                                                        \
+    fmu_instance *fi = (fmu_instance *)c;                                   \
+    if (!fi) return fmi2Error;                                              \
+    fmu_log(fi, FMU_OK, LOG_CALLS, "%s", fn)
+
+/* file:///path or file:/path -> /path (percent-decoded) */
+static char *uri_to_path(const char *uri)
+{
+    if (!uri) return NULL;
+    const char *p = uri;
+    if (strncmp(p, "file://", 7) == 0) {
+        p += 7;
+        if (strncmp(p, "localhost/", 10) == 0) p += 9;
+    } else if (strncmp(p, "file:", 5) == 0) {
+        p += 5;
+    }
+    char *out = malloc(strlen(p) + 1), *o = out;
+    if (!out) return NULL;
+    for (; *p; ++p) {
+        if (p[0] == '%' && p[1] && p[2]) {
+            char hex[3] = {p[1], p[2], 0};
+            *o++ = (char)strtol(hex, NULL, 16);
+            p += 2;
+        } else {
+            *o++ = *p;
+        }
+    }
+    *o = '\0';
+    size_t len = strlen(out);
+    while (len > 1 && out[len - 1] == '/') out[--len] = '\0';
+    return out;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[])
+{
+    INSTANCE("fmi2SetDebugLogging");
+    fmu_set_logging(fi, loggingOn, nCategories, categories);
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    (void)visible; (void)fmuGUID;
+    if (!functions || !functions->logger) return NULL;
+    fmi2_env *env = calloc(1, sizeof *env);
+    if (!env) return NULL;
+    env->cb = *functions;
+    env->name = malloc(strlen(instanceName ? instanceName : "") + 1);
+    if (!env->name) { free(env); return NULL; }
+    strcpy(env->name, instanceName ? instanceName : "");
+    if (fmuType != fmi2CoSimulation) {
+        functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError",
+                          "this FMU implements Co-Simulation only (fmuType = %d)", (int)fmuType);
+        free(env->name);
+        free(env);
+        return NULL;
+    }
+    char *dir = uri_to_path(fmuResourceLocation);
+    fmu_instance *fi = fmu_instantiate(env->name, dir, fmi2_logger, env, loggingOn);
+    if (!fi) {
+        /* fmu_instantiate logged only if logging was on: always report why */
+        if (!loggingOn)
+            functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError",
+                              "instantiation failed (resource location '%s')",
+                              fmuResourceLocation ? fmuResourceLocation : "(null)");
+        free(dir);
+        free(env->name);
+        free(env);
+        return NULL;
+    }
+    free(dir);
+    return fi;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    fmu_instance *fi = (fmu_instance *)c;
+    if (!fi) return;
+    fmi2_env *env = fi->log_env;
+    fmu_free(fi);
+    if (env) { free(env->name); free(env); }
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance, fmi2Real startTime,
+                               fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    (void)stopTimeDefined; (void)stopTime;
+    INSTANCE("fmi2SetupExperiment");
+    if (fi->state != ST_INSTANTIATED) return (fmi2Status)fmu_bad_state(fi, "fmi2SetupExperiment");
+    /* stored now, applied by fmi2EnterInitializationMode */
+    fi->pending_tolerance_defined = toleranceDefined;
+    fi->pending_tolerance = tolerance;
+    fi->pending_start = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    INSTANCE("fmi2EnterInitializationMode");
+    return (fmi2Status)fmu_enter_initialization(fi, fi->pending_tolerance_defined, fi->pending_tolerance,
+                                                fi->pending_start);
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    INSTANCE("fmi2ExitInitializationMode");
+    return (fmi2Status)fmu_exit_initialization(fi);
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    INSTANCE("fmi2Terminate");
+    return (fmi2Status)fmu_terminate(fi);
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    INSTANCE("fmi2Reset");
+    fi->pending_tolerance_defined = 0;
+    fi->pending_start = 0.0;
+    return (fmi2Status)fmu_reset(fi);
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    INSTANCE("fmi2GetReal");
+    return (fmi2Status)fmu_get_real(fi, vr, nvr, value);
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    INSTANCE("fmi2SetReal");
+    return (fmi2Status)fmu_set_real(fi, vr, nvr, value);
+}
+
+static fmi2Status get_ints(fmu_instance *fi, const fmi2ValueReference vr[], size_t nvr, int value[], var_type t)
+{
+    long long buf[64];
+    for (size_t k = 0; k < nvr; k += 64) {
+        const size_t m = nvr - k < 64 ? nvr - k : 64;
+        fmu_status st = FMU_ERROR;
+        if (t == VT_INT) {
+            /* Integer and Enumeration variables both go through fmi2GetInteger */
+            st = FMU_OK;
+            for (size_t j = 0; j < m && st == FMU_OK; ++j) {
+                const fmu_var *x = fmu_lookup(fi, vr[k + j]);
+                st = fmu_get_int(fi, &vr[k + j], 1, &buf[j], x && x->type == VT_ENUM ? VT_ENUM : VT_INT);
+            }
+        } else {
+            st = fmu_get_int(fi, vr + k, m, buf, t);
+        }
+        if (st != FMU_OK) return (fmi2Status)st;
+        for (size_t j = 0; j < m; ++j) value[k + j] = (int)buf[j];
+    }
+    return fmi2OK;
+}
+
+static fmi2Status set_ints(fmu_instance *fi, const fmi2ValueReference vr[], size_t nvr, const int value[], var_type t)
+{
+    for (size_t k = 0; k < nvr; ++k) {
+        const long long v = value[k];
+        var_type want = t;
+        if (t == VT_INT) {
+            const fmu_var *x = fmu_lookup(fi, vr[k]);
+            if (x && x->type == VT_ENUM) want = VT_ENUM;
+        }
+        const fmu_status st = fmu_set_int(fi, &vr[k], 1, &v, want);
+        if (st != FMU_OK) return (fmi2Status)st;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    INSTANCE("fmi2GetInteger");
+    return get_ints(fi, vr, nvr, value, VT_INT);
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    INSTANCE("fmi2SetInteger");
+    return set_ints(fi, vr, nvr, value, VT_INT);
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    INSTANCE("fmi2GetBoolean");
+    return get_ints(fi, vr, nvr, value, VT_BOOL);
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    INSTANCE("fmi2SetBoolean");
+    return set_ints(fi, vr, nvr, value, VT_BOOL);
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    (void)value;
+    INSTANCE("fmi2GetString");
+    if (nvr == 0) return fmi2OK;
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "value reference %u: this FMU has no String variables", vr[0]);
+    return fmi2Error;
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    (void)value;
+    INSTANCE("fmi2SetString");
+    if (nvr == 0) return fmi2OK;
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "value reference %u: this FMU has no String variables", vr[0]);
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    INSTANCE("fmi2GetFMUstate");
+    if (!FMUstate) return fmi2Error;
+    return (fmi2Status)fmu_get_state(fi, (fmu_saved **)FMUstate);
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    INSTANCE("fmi2SetFMUstate");
+    return (fmi2Status)fmu_set_state(fi, (const fmu_saved *)FMUstate);
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    INSTANCE("fmi2FreeFMUstate");
+    if (FMUstate) { fmu_free_state(*FMUstate); *FMUstate = NULL; }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
+{
+    (void)FMUstate;
+    INSTANCE("fmi2SerializedFMUstateSize");
+    *size = fmu_state_size(fi);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
+{
+    INSTANCE("fmi2SerializeFMUstate");
+    return (fmi2Status)fmu_serialize(fi, FMUstate, (unsigned char *)serializedState, size);
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                   fmi2FMUstate *FMUstate)
+{
+    INSTANCE("fmi2DeSerializeFMUstate");
+    return (fmi2Status)fmu_deserialize(fi, (const unsigned char *)serializedState, size, (fmu_saved **)FMUstate);
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
+                                        const fmi2ValueReference vKnown_ref[], size_t nKnown,
+                                        const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
+    INSTANCE("fmi2GetDirectionalDerivative");
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "directional derivatives are not provided "
+            "(providesDirectionalDerivative = false)");
+    return fmi2Error;
+}
+
+/* ---- Co-Simulation ------------------------------------------------------- */
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    INSTANCE("fmi2SetRealInputDerivatives");
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "input derivatives are not supported (maxOutputDerivativeOrder = 0, "
+            "inputs are held constant over a step)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr; (void)nvr; (void)order; (void)value;
+    INSTANCE("fmi2GetRealOutputDerivatives");
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "output derivatives are not provided (maxOutputDerivativeOrder = 0)");
+    return fmi2Error;
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                      fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    INSTANCE("fmi2DoStep");
+    return (fmi2Status)fmu_do_step(fi, currentCommunicationPoint, communicationStepSize, &fi->last_successful_time);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    INSTANCE("fmi2CancelStep");
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2CancelStep: doStep never returns fmi2Pending");
+    return fmi2Error;
+}
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    INSTANCE("fmi2GetStatus");
+    if (s == fmi2DoStepStatus) { *value = fmi2OK; return fmi2OK; }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    INSTANCE("fmi2GetRealStatus");
+    if (s == fmi2LastSuccessfulTime) { *value = fi->last_successful_time; return fmi2OK; }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s; (void)value;
+    INSTANCE("fmi2GetIntegerStatus");
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    INSTANCE("fmi2GetBooleanStatus");
+    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    return fmi2Discard;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    (void)s; (void)value;
+    INSTANCE("fmi2GetStringStatus");
+    return fmi2Discard;
+}

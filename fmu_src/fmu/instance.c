@@ -1,0 +1,469 @@
+/*
+ * instance.c: life cycle, state machine, variable access and saved states
+ * of one FMU instance (FMI-version independent).
+ */
+#include "instance.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ---- logging ---------------------------------------------------------------- */
+
+static const char *category_name(unsigned c)
+{
+    switch (c) {
+    case LOG_EVENTS: return "logEvents";
+    case LOG_STATUS_WARNING: return "logStatusWarning";
+    case LOG_STATUS_DISCARD: return "logStatusDiscard";
+    case LOG_STATUS_ERROR: return "logStatusError";
+    case LOG_SOLVER: return "logSolver";
+    default: return "logCalls";
+    }
+}
+
+void fmu_log(fmu_instance *fi, int status, unsigned category, const char *fmt, ...)
+{
+    if (!fi || !fi->log || !(fi->log_mask & category)) return;
+    char msg[1024];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(msg, sizeof msg, fmt, ap);
+    va_end(ap);
+    fi->log(fi->log_env, status, category_name(category), msg);
+}
+
+void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const cats[])
+{
+    if (!on) { fi->log_mask = 0; return; }
+    if (ncat == 0) { fi->log_mask = LOG_ALL; return; }
+    fi->log_mask = 0;
+    static const unsigned all[] = {LOG_EVENTS, LOG_STATUS_WARNING, LOG_STATUS_DISCARD, LOG_STATUS_ERROR, LOG_SOLVER,
+                                   LOG_CALLS};
+    for (size_t k = 0; k < ncat; ++k)
+        for (size_t j = 0; j < sizeof all / sizeof all[0]; ++j)
+            if (cats[k] && strcmp(cats[k], category_name(all[j])) == 0) fi->log_mask |= all[j];
+}
+
+const char *fmu_state_name(fmu_state s)
+{
+    static const char *names[] = {"Instantiated", "Initialization Mode", "Step Mode", "Terminated", "Error"};
+    return names[s];
+}
+
+fmu_status fmu_bad_state(fmu_instance *fi, const char *fn)
+{
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s must not be called in state %s", fn, fmu_state_name(fi->state));
+    return FMU_ERROR;
+}
+
+/* ---- the robot file ------------------------------------------------------- */
+
+static int read_robot(fmu_instance *fi, FILE *f, const char *path)
+{
+    char line[512], key[128], a[64], b[64];
+    int n = 0;
+    if (!fgets(line, sizeof line, f) || strncmp(line, FMU_ROBOT_MAGIC, strlen(FMU_ROBOT_MAGIC)) != 0) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: not a robot file (first line must be '%s')", path,
+                FMU_ROBOT_MAGIC);
+        return -1;
+    }
+    if (!fgets(line, sizeof line, f) || sscanf(line, "n %d", &n) != 1) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: second line must be 'n <joints>'", path);
+        return -1;
+    }
+    char msg[MANIP_MSG_LEN];
+    fi->model = manip_create(n, msg, sizeof msg);
+    if (!fi->model) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: %s", path, msg);
+        return -1;
+    }
+    fi->n = n;
+    for (int i = 0; i < n; ++i) {
+        int k;
+        if (!fgets(line, sizeof line, f) || sscanf(line, "joint %d %63s %63s", &k, a, b) != 3 || k != i + 1) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: expected 'joint %d <revolute|prismatic> <dh|mdh|urdf>'",
+                    path, i + 1);
+            return -1;
+        }
+        manip_joint *J = &fi->model->joint[i];
+        J->type = strcmp(a, "prismatic") == 0 ? MANIP_PRISMATIC : MANIP_REVOLUTE;
+        J->frame = strcmp(b, "dh") == 0 ? MANIP_DH : (strcmp(b, "urdf") == 0 ? MANIP_URDF : MANIP_MDH);
+        if ((strcmp(a, "revolute") && strcmp(a, "prismatic")) || (strcmp(b, "dh") && strcmp(b, "mdh") && strcmp(b, "urdf"))) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: joint %d: unknown type %s or frame %s", path, k, a, b);
+            return -1;
+        }
+    }
+    /* storage, then the table, then the values by name */
+    size_t nn = (size_t)n;
+    fi->q0 = calloc(nn, sizeof(double)); fi->qd0 = calloc(nn, sizeof(double));
+    fi->tau = calloc(nn, sizeof(double)); fi->q = calloc(nn, sizeof(double));
+    fi->qd = calloc(nn, sizeof(double)); fi->qdd = calloc(nn, sizeof(double));
+    fi->tau_f = calloc(nn, sizeof(double)); fi->dir = calloc(nn, sizeof(double));
+    fi->stuck = calloc(nn, sizeof(int)); fi->scratch = calloc(10 * nn + 16, sizeof(double));
+    if (!fi->q0 || !fi->qd0 || !fi->tau || !fi->q || !fi->qd || !fi->qdd || !fi->tau_f || !fi->dir || !fi->stuck ||
+        !fi->scratch || fmu_build_variables(fi)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory building a %d-joint instance", n);
+        return -1;
+    }
+    int lineno = 2 + n;
+    while (fgets(line, sizeof line, f)) {
+        ++lineno;
+        char val[128];
+        if (line[0] == '#' || line[0] == '\n') continue;
+        if (sscanf(line, "%127s %127s", key, val) != 2) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: expected '<variable> <value>'", path, lineno);
+            return -1;
+        }
+        const int k = fmu_find_by_name(fi, key);
+        if (k < 0 || fi->vars[k].causality != CA_PARAMETER) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: '%s' is not a parameter of this FMU", path, lineno, key);
+            return -1;
+        }
+        char *end;
+        const double v = strtod(val, &end);
+        if (*end) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: value '%s' of %s is not a number", path, lineno, val, key);
+            return -1;
+        }
+        if (fi->vars[k].real) *fi->vars[k].real = v;
+        else *fi->vars[k].integer = (int)v;
+    }
+    return 0;
+}
+
+/* Snapshot of every variable's value at instantiation, for fmu_reset. */
+static double *snapshot(const fmu_instance *fi)
+{
+    double *s = malloc((size_t)fi->nvars * sizeof *s);
+    if (s)
+        for (int k = 0; k < fi->nvars; ++k) s[k] = fi->vars[k].real ? *fi->vars[k].real : *fi->vars[k].integer;
+    return s;
+}
+
+fmu_instance *fmu_instantiate(const char *name, const char *resource_dir, fmu_logger log, void *env, int logging_on)
+{
+    fmu_instance *fi = calloc(1, sizeof *fi);
+    if (!fi) return NULL;
+    fi->log = log;
+    fi->log_env = env;
+    fi->log_mask = logging_on ? LOG_ALL : 0;
+    fi->name = malloc(strlen(name ? name : "") + 1);
+    if (!fi->name) { free(fi); return NULL; }
+    strcpy(fi->name, name ? name : "");
+    fi->tolerance = FMU_DEFAULT_TOLERANCE;
+    fi->friction_model = FMU_FRICTION_STICK_SLIP;
+    fi->quat_tool[0] = 1.0;
+
+    char path[4096];
+    if (!resource_dir) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "no resource location given: cannot read %s", FMU_ROBOT_FILE);
+        fmu_free(fi);
+        return NULL;
+    }
+    snprintf(path, sizeof path, "%s/%s", resource_dir, FMU_ROBOT_FILE);
+    FILE *f = fopen(path, "r");
+    if (!f) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "cannot open the robot description %s", path);
+        fmu_free(fi);
+        return NULL;
+    }
+    const int rc = read_robot(fi, f, path);
+    fclose(f);
+    if (rc || !(fi->start = snapshot(fi))) {
+        fmu_free(fi);
+        return NULL;
+    }
+    fi->state = ST_INSTANTIATED;
+    return fi;
+}
+
+void fmu_free(fmu_instance *fi)
+{
+    if (!fi) return;
+    fmu_integrator_free(fi);
+    manip_free(fi->model);
+    free(fi->q0); free(fi->qd0); free(fi->tau); free(fi->q); free(fi->qd); free(fi->qdd);
+    free(fi->tau_f); free(fi->dir); free(fi->stuck); free(fi->scratch);
+    free(fi->vars);
+    free(fi->start);
+    free(fi->name);
+    free(fi);
+}
+
+/* ---- life cycle ---------------------------------------------------------- */
+
+fmu_status fmu_enter_initialization(fmu_instance *fi, int tolerance_defined, double tolerance, double start_time)
+{
+    if (fi->state != ST_INSTANTIATED) return fmu_bad_state(fi, "EnterInitializationMode");
+    if (tolerance_defined) {
+        if (!(tolerance > 0.0) || !isfinite(tolerance)) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "tolerance = %g: must be a finite number > 0", tolerance);
+            return FMU_ERROR;
+        }
+        fi->tolerance = tolerance;
+    }
+    if (!isfinite(start_time)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "startTime is not finite");
+        return FMU_ERROR;
+    }
+    fi->time = start_time;
+    fi->state = ST_INITIALIZATION;
+    fi->outputs_valid = 0;
+    return FMU_OK;
+}
+
+fmu_status fmu_exit_initialization(fmu_instance *fi)
+{
+    if (fi->state != ST_INITIALIZATION) return fmu_bad_state(fi, "ExitInitializationMode");
+    if (manip_finalize(fi->model)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "invalid parameter: %s", manip_error(fi->model));
+        return FMU_ERROR;
+    }
+    memcpy(fi->q, fi->q0, (size_t)fi->n * sizeof(double));
+    memcpy(fi->qd, fi->qd0, (size_t)fi->n * sizeof(double));
+    memset(fi->stuck, 0, (size_t)fi->n * sizeof(int));
+    memset(fi->dir, 0, (size_t)fi->n * sizeof(double));
+    fi->friction_events = 0;
+    if (fmu_initial_modes(fi) || fmu_integrator_create(fi)) return FMU_ERROR;
+    fi->outputs_valid = 0;
+    fi->state = ST_STEP;
+    return FMU_OK;
+}
+
+fmu_status fmu_do_step(fmu_instance *fi, double t, double h, double *last_time)
+{
+    if (last_time) *last_time = fi->time;
+    if (fi->state != ST_STEP) return fmu_bad_state(fi, "DoStep");
+    if (!isfinite(t) || !isfinite(h) || h < 0.0) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DoStep: invalid communication point %g or step size %g", t, h);
+        return FMU_ERROR;
+    }
+    if (fabs(t - fi->time) > 1e-9 * (1.0 + fabs(fi->time))) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR,
+                "DoStep: currentCommunicationPoint %.17g differs from the FMU's time %.17g", t, fi->time);
+        return FMU_ERROR;
+    }
+    if (h == 0.0) return FMU_OK;
+    const fmu_status st = fmu_integrate(fi, t + h, last_time);
+    fi->outputs_valid = 0;
+    return st;
+}
+
+fmu_status fmu_terminate(fmu_instance *fi)
+{
+    if (fi->state != ST_STEP && fi->state != ST_INITIALIZATION && fi->state != ST_ERROR)
+        return fmu_bad_state(fi, "Terminate");
+    fi->state = ST_TERMINATED;
+    return FMU_OK;
+}
+
+fmu_status fmu_reset(fmu_instance *fi)
+{
+    const double *s = fi->start;
+    for (int k = 0; k < fi->nvars; ++k) {
+        if (fi->vars[k].real) *fi->vars[k].real = s[k];
+        else *fi->vars[k].integer = (int)s[k];
+    }
+    fi->model->finalized = 0;
+    fi->tolerance = FMU_DEFAULT_TOLERANCE;
+    fi->time = 0.0;
+    fi->outputs_valid = 0;
+    fmu_integrator_free(fi);
+    fi->state = ST_INSTANTIATED;
+    return FMU_OK;
+}
+
+/* ---- variable access ------------------------------------------------------ */
+
+static int can_set(fmu_instance *fi, const fmu_var *x)
+{
+    switch (x->causality) {
+    case CA_INPUT: return fi->state != ST_TERMINATED && fi->state != ST_ERROR;
+    case CA_PARAMETER: return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION;
+    default: return 0;
+    }
+}
+
+static fmu_status refuse_set(fmu_instance *fi, const fmu_var *x)
+{
+    if (x->causality == CA_PARAMETER)
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s is a fixed parameter: it can be set only before initialization "
+                "ends (state is %s)", x->name, fmu_state_name(fi->state));
+    else
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s is an %s and cannot be set (state %s)", x->name,
+                x->causality == CA_OUTPUT ? "output" : "independent variable", fmu_state_name(fi->state));
+    return FMU_ERROR;
+}
+
+static fmu_status bad_vr(fmu_instance *fi, unsigned vr, const char *what)
+{
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "value reference %u is not a %s variable of this FMU", vr, what);
+    return FMU_ERROR;
+}
+
+fmu_status fmu_get_real(fmu_instance *fi, const unsigned *vr, size_t nvr, double *v)
+{
+    unsigned need = 0;
+    for (size_t k = 0; k < nvr; ++k) {
+        const fmu_var *x = fmu_lookup(fi, vr[k]);
+        if (!x || x->type != VT_REAL) return bad_vr(fi, vr[k], "Real/Float64");
+        need |= 1u << x->group;
+    }
+    if (fmu_update_outputs(fi, need)) return FMU_ERROR;
+    for (size_t k = 0; k < nvr; ++k) v[k] = *fi->vars[vr[k]].real;
+    return FMU_OK;
+}
+
+fmu_status fmu_set_real(fmu_instance *fi, const unsigned *vr, size_t nvr, const double *v)
+{
+    for (size_t k = 0; k < nvr; ++k) {
+        fmu_var *x = fmu_lookup(fi, vr[k]);
+        if (!x || x->type != VT_REAL) return bad_vr(fi, vr[k], "Real/Float64");
+        if (!can_set(fi, x)) return refuse_set(fi, x);
+        if (!isfinite(v[k])) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s = %g refused: the value must be finite", x->name, v[k]);
+            return FMU_ERROR;
+        }
+        if (v[k] < x->min || v[k] > x->max) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s = %g is outside [%g, %g]", x->name, v[k], x->min, x->max);
+            return FMU_ERROR;
+        }
+        *x->real = v[k];
+        if (x->causality == CA_PARAMETER) fi->model->finalized = 0;
+        fi->outputs_valid = 0;
+    }
+    return FMU_OK;
+}
+
+fmu_status fmu_get_int(fmu_instance *fi, const unsigned *vr, size_t nvr, long long *v, var_type want)
+{
+    unsigned need = 0;
+    for (size_t k = 0; k < nvr; ++k) {
+        const fmu_var *x = fmu_lookup(fi, vr[k]);
+        if (!x || x->type != want) return bad_vr(fi, vr[k], want == VT_BOOL ? "Boolean" : "Integer/Enumeration");
+        need |= 1u << x->group;
+    }
+    if (fmu_update_outputs(fi, need)) return FMU_ERROR;
+    for (size_t k = 0; k < nvr; ++k) v[k] = *fi->vars[vr[k]].integer;
+    return FMU_OK;
+}
+
+fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const long long *v, var_type want)
+{
+    for (size_t k = 0; k < nvr; ++k) {
+        fmu_var *x = fmu_lookup(fi, vr[k]);
+        if (!x || x->type != want) return bad_vr(fi, vr[k], want == VT_BOOL ? "Boolean" : "Integer/Enumeration");
+        if (!can_set(fi, x)) return refuse_set(fi, x);
+        if ((double)v[k] < x->min || (double)v[k] > x->max) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s = %lld is outside [%g, %g]", x->name, v[k], x->min, x->max);
+            return FMU_ERROR;
+        }
+        *x->integer = (int)v[k];
+        fi->model->finalized = 0;
+        fi->outputs_valid = 0;
+    }
+    return FMU_OK;
+}
+
+/* ---- saved states ------------------------------------------------------- */
+
+#define STATE_MAGIC 0x4d4e5031u /* "MNP1" */
+
+struct fmu_saved {
+    unsigned magic;
+    int n, state, friction_events;
+    double time;
+    double data[]; /* q, qd, dir, tau (n each), f_ext, n_ext (3 each), stuck (n, as doubles) */
+};
+
+static size_t saved_doubles(int n) { return (size_t)5 * (size_t)n + 6; }
+
+size_t fmu_state_size(const fmu_instance *fi) { return sizeof(fmu_saved) + saved_doubles(fi->n) * sizeof(double); }
+
+fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
+{
+    if (fi->state != ST_STEP && fi->state != ST_INITIALIZATION && fi->state != ST_TERMINATED)
+        return fmu_bad_state(fi, "GetFMUState");
+    fmu_saved *s = *out ? *out : malloc(fmu_state_size(fi));
+    if (!s) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory saving the FMU state");
+        return FMU_ERROR;
+    }
+    const size_t n = (size_t)fi->n;
+    s->magic = STATE_MAGIC;
+    s->n = fi->n;
+    s->state = fi->state;
+    s->friction_events = fi->friction_events;
+    s->time = fi->time;
+    double *d = s->data;
+    memcpy(d, fi->q, n * sizeof(double));
+    memcpy(d + n, fi->qd, n * sizeof(double));
+    memcpy(d + 2 * n, fi->dir, n * sizeof(double));
+    memcpy(d + 3 * n, fi->tau, n * sizeof(double));
+    memcpy(d + 4 * n, fi->f_ext, 3 * sizeof(double));
+    memcpy(d + 4 * n + 3, fi->n_ext, 3 * sizeof(double));
+    for (size_t i = 0; i < n; ++i) d[4 * n + 6 + i] = fi->stuck[i];
+    /* The integrator restarts here, in this run and in any run restored from s:
+     * both continue from identical solver states, so they agree bitwise. */
+    fmu_integrator_restart(fi);
+    *out = s;
+    return FMU_OK;
+}
+
+fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
+{
+    if (fi->state == ST_INSTANTIATED) return fmu_bad_state(fi, "SetFMUState");
+    if (!s || s->magic != STATE_MAGIC || s->n != fi->n) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: not a state of a %d-joint instance", fi->n);
+        return FMU_ERROR;
+    }
+    const size_t n = (size_t)fi->n;
+    const double *d = s->data;
+    fi->state = (fmu_state)s->state;
+    fi->friction_events = s->friction_events;
+    fi->time = s->time;
+    memcpy(fi->q, d, n * sizeof(double));
+    memcpy(fi->qd, d + n, n * sizeof(double));
+    memcpy(fi->dir, d + 2 * n, n * sizeof(double));
+    memcpy(fi->tau, d + 3 * n, n * sizeof(double));
+    memcpy(fi->f_ext, d + 4 * n, 3 * sizeof(double));
+    memcpy(fi->n_ext, d + 4 * n + 3, 3 * sizeof(double));
+    for (size_t i = 0; i < n; ++i) fi->stuck[i] = d[4 * n + 6 + i] != 0.0;
+    fi->outputs_valid = 0;
+    if (fi->state == ST_STEP) {
+        if (!fi->cv && fmu_integrator_create(fi)) return FMU_ERROR;
+        fmu_integrator_restart(fi);
+    }
+    return FMU_OK;
+}
+
+void fmu_free_state(fmu_saved *s) { free(s); }
+
+fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size)
+{
+    if (size < fmu_state_size(fi)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: buffer of %zu bytes, need %zu", size,
+                fmu_state_size(fi));
+        return FMU_ERROR;
+    }
+    memcpy(buf, s, fmu_state_size(fi));
+    return FMU_OK;
+}
+
+fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t size, fmu_saved **out)
+{
+    fmu_saved head;
+    if (size != fmu_state_size(fi) || (memcpy(&head, buf, sizeof head), head.magic != STATE_MAGIC) ||
+        head.n != fi->n) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %zu bytes are not a state of this FMU", size);
+        return FMU_ERROR;
+    }
+    fmu_saved *s = *out ? *out : malloc(size);
+    if (!s) return FMU_ERROR;
+    memcpy(s, buf, size);
+    *out = s;
+    return FMU_OK;
+}

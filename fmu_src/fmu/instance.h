@@ -1,0 +1,140 @@
+/*
+ * instance.h: one FMU instance, independent of the FMI version.
+ *
+ * fmi2Functions.c and fmi3Functions.c are thin layers over these functions.
+ * The instance owns the dynamics model (core/manip.h), the variable table,
+ * and the CVODE integrator. There is no global state.
+ */
+#ifndef MANIP_FMU_INSTANCE_H
+#define MANIP_FMU_INSTANCE_H
+
+#include <stddef.h>
+
+#include "config.h"
+#include "manip.h"
+
+/* Status codes, numerically equal in FMI 2 and FMI 3. */
+typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_FATAL = 4 } fmu_status;
+
+typedef enum { ST_INSTANTIATED, ST_INITIALIZATION, ST_STEP, ST_TERMINATED, ST_ERROR } fmu_state;
+
+typedef enum { VT_REAL, VT_INT, VT_BOOL, VT_ENUM } var_type;
+typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_INDEPENDENT } var_causality;
+typedef enum { VA_FIXED, VA_CONTINUOUS, VA_DISCRETE, VA_CONSTANT } var_variability;
+/* Output groups, computed on demand after a step. */
+typedef enum { G_NONE = 0, G_STATE, G_DYNAMICS, G_POSE, G_ENERGY } var_group;
+
+typedef struct {
+    char name[48];
+    const char *unit;        /* NULL: dimensionless */
+    const char *description;
+    const char *declared;    /* enumeration type name, or NULL */
+    var_type type;
+    var_causality causality;
+    var_variability variability;
+    var_group group;
+    double *real;            /* storage: exactly one of real / integer is set */
+    int *integer;
+    double min, max;         /* bounds checked on set (NaN/Inf always refused) */
+} fmu_var;
+
+typedef void (*fmu_logger)(void *env, int status, const char *category, const char *message);
+
+/* Log categories (bit flags). */
+enum { LOG_EVENTS = 1, LOG_STATUS_WARNING = 2, LOG_STATUS_DISCARD = 4, LOG_STATUS_ERROR = 8, LOG_SOLVER = 16,
+       LOG_CALLS = 32, LOG_ALL = 63 };
+
+struct fmu_integrator; /* integrator.c */
+
+typedef struct fmu_instance {
+    char *name;
+    fmu_logger log;
+    void *log_env;
+    unsigned log_mask;   /* enabled categories; 0 when logging is off */
+    fmu_state state;
+
+    manip_model *model;  /* parameters live in model->joint / model->link */
+    int n;
+
+    /* variables */
+    double time;
+    double *q0, *qd0;
+    double *tau, f_ext[3], n_ext[3];                   /* inputs */
+    double *q, *qd, *qdd, *tau_f;                      /* outputs */
+    int *stuck;
+    double p_tool[3], quat_tool[4], kinetic_energy, potential_energy;
+    int friction_events;
+    int friction_model, integrator_kind;
+    double max_step;
+    double tolerance;
+    int pending_tolerance_defined;   /* fmi2SetupExperiment, applied at EnterInitializationMode */
+    double pending_tolerance, pending_start;
+    double last_successful_time;
+    unsigned outputs_valid; /* bit per var_group */
+
+    fmu_var *vars;
+    int nvars;
+    double *start;       /* every variable's value at instantiation, for reset */
+
+    /* stick-slip mode */
+    double *dir;
+
+    struct fmu_integrator *cv;
+    double *scratch;     /* 10 n + 16 doubles (integrator.c) */
+} fmu_instance;
+
+/* Read resources/robot.txt, build the model and the variable table. */
+fmu_instance *fmu_instantiate(const char *name, const char *resource_dir, fmu_logger log, void *env, int logging_on);
+void fmu_free(fmu_instance *fi);
+void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const cats[]);
+
+fmu_status fmu_enter_initialization(fmu_instance *fi, int tolerance_defined, double tolerance, double start_time);
+fmu_status fmu_exit_initialization(fmu_instance *fi);
+fmu_status fmu_do_step(fmu_instance *fi, double t, double h, double *last_time);
+fmu_status fmu_terminate(fmu_instance *fi);
+fmu_status fmu_reset(fmu_instance *fi);
+
+fmu_status fmu_get_real(fmu_instance *fi, const unsigned *vr, size_t nvr, double *v);
+fmu_status fmu_set_real(fmu_instance *fi, const unsigned *vr, size_t nvr, const double *v);
+fmu_status fmu_get_int(fmu_instance *fi, const unsigned *vr, size_t nvr, long long *v, var_type want);
+fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const long long *v, var_type want);
+
+/* Saved state: everything needed to continue bitwise. */
+typedef struct fmu_saved fmu_saved;
+fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **s);
+fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s);
+void fmu_free_state(fmu_saved *s);
+size_t fmu_state_size(const fmu_instance *fi);
+fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size);
+fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t size, fmu_saved **s);
+
+/* Logging helpers (category checked against the mask). */
+void fmu_log(fmu_instance *fi, int status, unsigned category, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 4, 5)))
+#endif
+    ;
+/* Wrong call order: log and return FMU_ERROR. */
+fmu_status fmu_bad_state(fmu_instance *fi, const char *fn);
+const char *fmu_state_name(fmu_state s);
+
+/* variables.c */
+int fmu_build_variables(fmu_instance *fi);
+fmu_var *fmu_lookup(fmu_instance *fi, unsigned vr);
+int fmu_find_by_name(const fmu_instance *fi, const char *name);
+
+/* outputs.c */
+int fmu_update_outputs(fmu_instance *fi, unsigned groups);
+
+/* integrator.c */
+int fmu_integrator_create(fmu_instance *fi);
+void fmu_integrator_free(fmu_instance *fi);
+int fmu_integrator_restart(fmu_instance *fi);
+fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time);
+/* qdd and tau_f at the current state and inputs, in the current friction mode. */
+int fmu_accelerations(fmu_instance *fi, const double *q, const double *qd, double *qdd, double *tau_f);
+int fmu_initial_modes(fmu_instance *fi);
+/* CVODE steps, RHS calls and root-function calls since initialization. */
+void fmu_integrator_stats(const fmu_instance *fi, long out[3]);
+
+#endif

@@ -1,0 +1,354 @@
+/*
+ * integrator.c: the forward dynamics x' = f(x), x = (q, qd), integrated by
+ * SUNDIALS CVODE (BDF + dense direct Newton by default, or Adams), with the
+ * stick-slip transitions as state events found by CVODE's root finder.
+ *
+ *   q'  = qd
+ *   qd' = qdd(q, qd, tau + J^T w)   (core: ABA, or the stick-slip solve)
+ *
+ * Inputs are held over a communication step. CVODE keeps its history across
+ * steps and is re-initialized at every friction event, after a saved state
+ * is taken or restored, and at initialization.
+ */
+#include "instance.h"
+
+#include <cvode/cvode.h>
+#include <math.h>
+#include <nvector/nvector_serial.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sundials/sundials_context.h>
+#include <sunlinsol/sunlinsol_dense.h>
+#include <sunmatrix/sunmatrix_dense.h>
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+#define MANIP_COMM_NULL SUN_COMM_NULL
+#else
+#define MANIP_COMM_NULL NULL
+typedef int SUNErrCode;
+#endif
+
+struct fmu_integrator {
+    SUNContext ctx;
+    void *mem;
+    N_Vector y;
+    SUNMatrix A;
+    SUNLinearSolver LS;
+    int nroots;
+    int *rootsfound;
+    int restart;
+    double t;            /* CVODE's current time */
+    long stats[3];       /* steps, RHS and root-function calls before the last re-initialization */
+};
+
+/* Re-initialize at t, keeping the statistics (CVodeReInit zeroes CVODE's counters). */
+static int reinit(fmu_instance *fi, double t)
+{
+    struct fmu_integrator *cv = fi->cv;
+    long v = 0;
+    CVodeGetNumSteps(cv->mem, &v); cv->stats[0] += v;
+    CVodeGetNumRhsEvals(cv->mem, &v); cv->stats[1] += v;
+    if (cv->nroots) { CVodeGetNumGEvals(cv->mem, &v); cv->stats[2] += v; }
+    int flag = CVodeReInit(cv->mem, t, cv->y);
+    if (flag) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeReInit failed (flag %d) at t = %g", flag, t);
+        return -1;
+    }
+    cv->t = t;
+    return 0;
+}
+
+/* ---- the right-hand side ---------------------------------------------------- */
+
+static int any_ext(const fmu_instance *fi)
+{
+    for (int k = 0; k < 3; ++k)
+        if (fi->f_ext[k] != 0.0 || fi->n_ext[k] != 0.0) return 1;
+    return 0;
+}
+
+/* tau + J^T [f_ext; n_ext] into out. Scratch layout (10 n + 16 doubles):
+ * [0,n) applied torque, [n,2n) net torque, [2n,3n) tau_f, [3n,4n) qdd, [4n,10n) J. */
+static int applied_torque(fmu_instance *fi, const double *q, double *out)
+{
+    const int n = fi->n;
+    memcpy(out, fi->tau, (size_t)n * sizeof(double));
+    if (!any_ext(fi)) return 0;
+    double *J = fi->scratch + 4 * (size_t)n;
+    const int rc = manip_jacobian(fi->model, q, 0, J);
+    if (!rc)
+        for (int i = 0; i < n; ++i)
+            for (int r = 0; r < 3; ++r) out[i] += J[r * n + i] * fi->f_ext[r] + J[(r + 3) * n + i] * fi->n_ext[r];
+    return rc;
+}
+
+int fmu_accelerations(fmu_instance *fi, const double *q, const double *qd, double *qdd, double *tau_f)
+{
+    const int n = fi->n;
+    manip_model *m = fi->model;
+    double *tau = fi->scratch; /* n */
+    double *tnet = fi->scratch + n;
+    if (applied_torque(fi, q, tau)) return -1;
+    switch (fi->friction_model) {
+    case FMU_FRICTION_NONE:
+        for (int i = 0; i < n; ++i) tau_f[i] = 0.0;
+        return manip_aba(m, q, qd, tau, qdd);
+    case FMU_FRICTION_SMOOTH:
+        for (int i = 0; i < n; ++i) {
+            tau_f[i] = manip_friction_smooth(&m->joint[i].friction, qd[i]);
+            tnet[i] = tau[i] - tau_f[i];
+        }
+        return manip_aba(m, q, qd, tnet, qdd);
+    default: {
+        int nstuck = 0;
+        for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
+        if (nstuck) return manip_stick_slip_solve(m, q, qd, tau, fi->stuck, fi->dir, qdd, tau_f);
+        for (int i = 0; i < n; ++i) { /* all sliding: the O(n) ABA with the dynamic law */
+            tau_f[i] = manip_friction_sliding(&m->joint[i].friction, qd[i], fi->dir[i]);
+            tnet[i] = tau[i] - tau_f[i];
+        }
+        return manip_aba(m, q, qd, tnet, qdd);
+    }
+    }
+}
+
+static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
+{
+    (void)t;
+    fmu_instance *fi = user;
+    const int n = fi->n;
+    const double *x = N_VGetArrayPointer(y);
+    double *dx = N_VGetArrayPointer(ydot);
+    double *tau_f = fi->scratch + 2 * n;
+    if (fmu_accelerations(fi, x, x + n, dx + n, tau_f)) return 1; /* recoverable: CVODE retries smaller */
+    memcpy(dx, x + n, (size_t)n * sizeof(double));
+    return 0;
+}
+
+static int roots(sunrealtype t, N_Vector y, sunrealtype *g, void *user)
+{
+    (void)t;
+    fmu_instance *fi = user;
+    const int n = fi->n;
+    const double *x = N_VGetArrayPointer(y);
+    double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
+    int nstuck = 0;
+    for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
+    if (nstuck && (applied_torque(fi, x, tau) ||
+                   manip_stick_slip_solve(fi->model, x, x + n, tau, fi->stuck, fi->dir, qdd, tau_f)))
+        return -1;
+    manip_stick_slip_indicators(fi->model, fi->stuck, x + n, tau_f, g);
+    return 0;
+}
+
+#if SUNDIALS_VERSION_MAJOR >= 7
+static void err_handler(int line, const char *func, const char *file, const char *msg, SUNErrCode code,
+                        void *user, SUNContext ctx)
+{
+    (void)line; (void)file; (void)code; (void)ctx;
+    fmu_log(user, FMU_WARNING, LOG_SOLVER, "CVODE (%s): %s", func, msg);
+}
+#else
+static void err_handler(int code, const char *module, const char *function, char *msg, void *user)
+{
+    fmu_log(user, code < 0 ? FMU_WARNING : FMU_OK, LOG_SOLVER, "%s (%s): %s", module, function, msg);
+}
+#endif
+
+/* ---- setup ----------------------------------------------------------------- */
+
+void fmu_integrator_free(fmu_instance *fi)
+{
+    struct fmu_integrator *cv = fi->cv;
+    if (!cv) return;
+    if (cv->mem) CVodeFree(&cv->mem);
+    if (cv->LS) SUNLinSolFree(cv->LS);
+    if (cv->A) SUNMatDestroy(cv->A);
+    if (cv->y) N_VDestroy(cv->y);
+    if (cv->ctx) SUNContext_Free(&cv->ctx);
+    free(cv->rootsfound);
+    free(cv);
+    fi->cv = NULL;
+}
+
+static int fail(fmu_instance *fi, const char *what, int flag)
+{
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVODE setup failed in %s (flag %d)", what, flag);
+    fmu_integrator_free(fi);
+    return -1;
+}
+
+int fmu_integrator_create(fmu_instance *fi)
+{
+    fmu_integrator_free(fi);
+    const int n = fi->n, nx = 2 * n;
+    struct fmu_integrator *cv = calloc(1, sizeof *cv);
+    if (!cv) return fail(fi, "allocation", -1);
+    fi->cv = cv;
+    int flag;
+    if ((flag = SUNContext_Create(MANIP_COMM_NULL, &cv->ctx))) return fail(fi, "SUNContext_Create", flag);
+#if SUNDIALS_VERSION_MAJOR >= 7
+    SUNContext_ClearErrHandlers(cv->ctx);
+    SUNContext_PushErrHandler(cv->ctx, err_handler, fi);
+#endif
+    cv->y = N_VNew_Serial(nx, cv->ctx);
+    if (!cv->y) return fail(fi, "N_VNew_Serial", -1);
+    double *x = N_VGetArrayPointer(cv->y);
+    memcpy(x, fi->q, (size_t)n * sizeof(double));
+    memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
+    cv->mem = CVodeCreate(fi->integrator_kind == FMU_INTEGRATOR_ADAMS ? CV_ADAMS : CV_BDF, cv->ctx);
+    if (!cv->mem) return fail(fi, "CVodeCreate", -1);
+#if SUNDIALS_VERSION_MAJOR < 7
+    CVodeSetErrHandlerFn(cv->mem, err_handler, fi);
+#endif
+    if ((flag = CVodeInit(cv->mem, rhs, fi->time, cv->y))) return fail(fi, "CVodeInit", flag);
+    if ((flag = CVodeSetUserData(cv->mem, fi))) return fail(fi, "CVodeSetUserData", flag);
+    if ((flag = CVodeSStolerances(cv->mem, fi->tolerance, fi->tolerance * FMU_ATOL_SCALE)))
+        return fail(fi, "CVodeSStolerances", flag);
+    cv->A = SUNDenseMatrix(nx, nx, cv->ctx);
+    if (!cv->A) return fail(fi, "SUNDenseMatrix", -1);
+    cv->LS = SUNLinSol_Dense(cv->y, cv->A, cv->ctx);
+    if (!cv->LS) return fail(fi, "SUNLinSol_Dense", -1);
+    if ((flag = CVodeSetLinearSolver(cv->mem, cv->LS, cv->A))) return fail(fi, "CVodeSetLinearSolver", flag);
+    if ((flag = CVodeSetMaxNumSteps(cv->mem, FMU_MAX_INTERNAL_STEPS))) return fail(fi, "CVodeSetMaxNumSteps", flag);
+    if (fi->max_step > 0.0 && (flag = CVodeSetMaxStep(cv->mem, fi->max_step)))
+        return fail(fi, "CVodeSetMaxStep", flag);
+    cv->nroots = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
+    if (cv->nroots) {
+        cv->rootsfound = calloc((size_t)n, sizeof(int));
+        if (!cv->rootsfound) return fail(fi, "allocation", -1);
+        if ((flag = CVodeRootInit(cv->mem, cv->nroots, roots))) return fail(fi, "CVodeRootInit", flag);
+        CVodeSetNoInactiveRootWarn(cv->mem);
+    }
+    cv->t = fi->time;
+    cv->restart = 0;
+    return 0;
+}
+
+int fmu_integrator_restart(fmu_instance *fi)
+{
+    if (fi->cv) fi->cv->restart = 1;
+    return 0;
+}
+
+/* Consistent stick-slip mode at rest (initialization and after events). */
+static int select_modes(fmu_instance *fi, int *released)
+{
+    double *tau = fi->scratch, *tau_f = fi->scratch + 2 * fi->n, *qdd = fi->scratch + 3 * fi->n;
+    if (applied_torque(fi, fi->q, tau)) return -1;
+    if (manip_stick_slip_modes(fi->model, fi->q, fi->qd, tau, fi->stuck, fi->dir, qdd, tau_f, released)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "stick-slip mode selection failed: %s", manip_error(fi->model));
+        return -1;
+    }
+    return 0;
+}
+
+int fmu_initial_modes(fmu_instance *fi)
+{
+    if (fi->friction_model != FMU_FRICTION_STICK_SLIP) {
+        memset(fi->stuck, 0, (size_t)fi->n * sizeof(int));
+        return 0;
+    }
+    for (int i = 0; i < fi->n; ++i) fi->stuck[i] = fi->qd[i] == 0.0;
+    return select_modes(fi, NULL);
+}
+
+/* A root: a sliding joint stopped, or a stuck joint reached its static limit. */
+static int handle_roots(fmu_instance *fi, double t)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    double *x = N_VGetArrayPointer(cv->y);
+    memcpy(fi->q, x, (size_t)n * sizeof(double));
+    memcpy(fi->qd, x + n, (size_t)n * sizeof(double));
+    CVodeGetRootInfo(cv->mem, cv->rootsfound);
+    double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
+    if (applied_torque(fi, fi->q, tau) ||
+        manip_stick_slip_solve(fi->model, fi->q, fi->qd, tau, fi->stuck, fi->dir, qdd, tau_f))
+        return -1;
+    int stopped = 0;
+    for (int i = 0; i < n; ++i) {
+        if (!cv->rootsfound[i]) continue;
+        ++fi->friction_events;
+        if (fi->stuck[i]) {
+            fi->stuck[i] = 0;
+            fi->dir[i] = tau_f[i] > 0.0 ? 1.0 : -1.0;
+            fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: joint %d slips (|tau_friction| = %g reached static %g)", t,
+                    i + 1, fabs(tau_f[i]), fi->model->joint[i].friction.static_);
+        } else {
+            fi->qd[i] = 0.0; /* exactly at rest */
+            fi->stuck[i] = 1; /* candidate: kept if it can hold */
+            stopped = 1;
+            fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: joint %d stops (qd crossed 0)", t, i + 1);
+        }
+    }
+    int released = 0;
+    if (select_modes(fi, &released)) return -1;
+    if (stopped && released)
+        fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: %d joint(s) at rest cannot hold and slide on", t, released);
+    memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
+    return 0;
+}
+
+fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    double *x = N_VGetArrayPointer(cv->y);
+    int flag, events = 0;
+    if (cv->restart || cv->t != fi->time) {
+        memcpy(x, fi->q, (size_t)n * sizeof(double));
+        memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
+        if (reinit(fi, fi->time)) return FMU_ERROR;
+        cv->restart = 0;
+    }
+    if ((flag = CVodeSetStopTime(cv->mem, t_end))) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeSetStopTime failed (flag %d)", flag);
+        return FMU_ERROR;
+    }
+    while (cv->t < t_end) {
+        sunrealtype tret = cv->t;
+        flag = CVode(cv->mem, t_end, cv->y, &tret, CV_NORMAL);
+        if (flag < 0) {
+            /* roll back to the start of the step; the instance stays usable */
+            fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "CVODE failed with %s (flag %d) at t = %.9g in the step "
+                    "[%.9g, %.9g]: step discarded", CVodeGetReturnFlagName(flag), flag, (double)tret, fi->time, t_end);
+            cv->restart = 1;
+            if (last_time) *last_time = fi->time;
+            return FMU_DISCARD;
+        }
+        cv->t = tret;
+        if (flag == CV_ROOT_RETURN) {
+            if (++events > FMU_MAX_EVENTS_PER_STEP) {
+                fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "more than %d friction events in one step at t = %.9g",
+                        FMU_MAX_EVENTS_PER_STEP, (double)tret);
+                cv->restart = 1;
+                return FMU_DISCARD;
+            }
+            if (handle_roots(fi, tret)) {
+                fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "friction event handling failed at t = %.9g: %s",
+                        (double)tret, manip_error(fi->model));
+                return FMU_ERROR;
+            }
+            if (reinit(fi, tret) || CVodeSetStopTime(cv->mem, t_end)) return FMU_ERROR;
+        }
+    }
+    memcpy(fi->q, x, (size_t)n * sizeof(double));
+    memcpy(fi->qd, x + n, (size_t)n * sizeof(double));
+    /* stuck joints are exactly at rest: their state derivative is exactly zero */
+    fi->time = t_end;
+    cv->t = t_end;
+    if (last_time) *last_time = t_end;
+    return FMU_OK;
+}
+
+void fmu_integrator_stats(const fmu_instance *fi, long out[3])
+{
+    out[0] = out[1] = out[2] = 0;
+    const struct fmu_integrator *cv = fi->cv;
+    if (!cv) return;
+    long v = 0;
+    CVodeGetNumSteps(cv->mem, &v); out[0] = cv->stats[0] + v;
+    CVodeGetNumRhsEvals(cv->mem, &v); out[1] = cv->stats[1] + v;
+    if (cv->nroots) { CVodeGetNumGEvals(cv->mem, &v); out[2] = cv->stats[2] + v; }
+}

@@ -1,0 +1,296 @@
+"""`manip build`: package a robot as an FMI 2.0 or 3.0 Co-Simulation FMU.
+
+One compiled model core serves every robot: the robot goes into
+resources/robot.txt, and the variable table that the C code builds from it
+(manip_fmu_describe) becomes modelDescription.xml. Nothing is compiled per robot.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import hashlib
+import html
+import math
+import shutil
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from . import __version__
+from .core import library_path
+from .robot import Robot
+
+# binaries/<platform>: FMI 2.0 names it linux64, FMI 3.0 x86_64-linux
+PLATFORM = {2: "linux64", 3: "x86_64-linux"}
+FRICTION_MODELS = ("none", "smooth", "stick_slip")
+INTEGRATORS = ("bdf", "adams")
+
+# SI base-unit exponents (kg, m, s, rad) of the units the FMU uses
+UNITS: dict[str, dict[str, int]] = {
+    "s": {"s": 1},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "N.s/m": {"kg": 1, "s": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+}
+
+LOG_CATEGORIES = {
+    "logEvents": "stick and slip transitions of the joint friction",
+    "logStatusWarning": "warnings",
+    "logStatusDiscard": "discarded steps (CVODE failures)",
+    "logStatusError": "errors: bad parameters or inputs, wrong call order",
+    "logSolver": "messages of the CVODE integrator",
+    "logCalls": "every FMI call",
+}
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+@dataclass(frozen=True)
+class Variable:
+    vr: int
+    name: str
+    type: str  # Real Integer Boolean Enumeration
+    causality: str
+    variability: str
+    unit: str
+    start: float
+    description: str
+    declared: str
+
+
+def fmu_library(version: int) -> Path:
+    lib = library_path().parent / f"manip_fmi{version}.so"
+    if not lib.exists():
+        raise BuildError(f"{lib} not found: run `make build`")
+    return lib
+
+
+def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
+    """resources/robot.txt: structure, then every parameter's start value by name."""
+    lines = ["manip-robot 1", f"n {robot.n}"]
+    lines += [f"joint {i + 1} {j.type} {j.frame}" for i, j in enumerate(robot.joints)]
+    lines.append(f"# {robot.name}: {robot.source}".replace("\n", " "))
+
+    def put(name: str, value: float) -> None:
+        value = float(value)
+        if not math.isfinite(value):
+            raise BuildError(f"{robot.name}: {name} = {value} is not finite")
+        lines.append(f"{name} {value!r}")
+
+    q0 = robot.q0 or (0.0,) * robot.n
+    for i in range(robot.n):
+        put(f"q0[{i + 1}]", q0[i])
+        put(f"qd0[{i + 1}]", 0.0)
+    for k, g in enumerate(robot.gravity):
+        put(f"gravity[{k + 1}]", g)
+    put("friction_model", FRICTION_MODELS.index(friction_model))
+    put("payload_mass", robot.payload_mass)
+    for k in range(3):
+        put(f"payload_com[{k + 1}]", robot.payload_com[k])
+        put(f"tool_xyz[{k + 1}]", robot.tool_xyz[k])
+        put(f"tool_rpy[{k + 1}]", robot.tool_rpy[k])
+    for i, (j, link) in enumerate(zip(robot.joints, robot.links, strict=True)):
+        p = f"link[{i + 1}]"
+        put(f"{p}.mass", link.mass)
+        for k in range(3):
+            put(f"{p}.com[{k + 1}]", link.com[k])
+        for k in range(6):
+            put(f"{p}.inertia[{k + 1}]", link.inertia[k])
+        p = f"joint[{i + 1}]"
+        f = j.friction
+        for name, v in (("viscous", f.viscous), ("coulomb", f.coulomb), ("static", f.static),
+                        ("stribeck_velocity", f.stribeck_velocity), ("smooth_velocity", f.smooth_velocity),
+                        ("armature", j.armature)):
+            put(f"{p}.{name}", v)
+        if j.frame == "urdf":
+            for k in range(3):
+                put(f"{p}.xyz[{k + 1}]", j.xyz[k])
+                put(f"{p}.rpy[{k + 1}]", j.rpy[k])
+                put(f"{p}.axis[{k + 1}]", j.axis[k])
+        else:
+            for name, v in (("a", j.a), ("alpha", j.alpha), ("d", j.d), ("theta", j.theta)):
+                put(f"{p}.{name}", v)
+    return "\n".join(lines) + "\n"
+
+
+def describe(resources: Path, version: int = 2) -> list[Variable]:
+    """The variable table as the FMU's own C code builds it from resources/robot.txt."""
+    lib = C.CDLL(str(fmu_library(version)))
+    lib.manip_fmu_describe.restype = C.c_int
+    lib.manip_fmu_describe.argtypes = [C.c_char_p, C.c_char_p]
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "vars.tsv"
+        rc = lib.manip_fmu_describe(str(resources).encode(), str(out).encode())
+        if rc != 0:
+            raise BuildError(f"the robot's parameters are refused by the model (code {rc}); see the message above")
+        rows = out.read_text().splitlines()
+    variables = []
+    for row in rows[1:]:
+        vr, name, typ, caus, var, unit, start, desc, declared = row.split("\t")
+        variables.append(Variable(int(vr), name, typ, caus, var, unit, float(start), desc, declared))
+    return variables
+
+
+def _units_xml(used: set[str]) -> list[str]:
+    out = ["  <UnitDefinitions>"]
+    for u in sorted(used):
+        exps = " ".join(f'{k}="{v}"' for k, v in UNITS[u].items())
+        out.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
+    out.append("  </UnitDefinitions>")
+    return out
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v)) if v != int(v) or abs(v) > 1e15 else str(int(v))
+
+
+def _direct_feedthrough(v: Variable) -> bool:
+    return v.name.startswith(("qdd[", "tau_friction["))
+
+
+def model_description(robot: Robot, variables: list[Variable], version: int, model_id: str, token: str) -> str:
+    used = {v.unit for v in variables if v.unit}
+    inputs = [v for v in variables if v.causality == "input"]
+    outputs = [v for v in variables if v.causality == "output"]
+    desc = quoteattr(f"Manipulator dynamics of {robot.name} ({robot.n} joints): forward dynamics integrated by CVODE")
+    L = ['<?xml version="1.0" encoding="UTF-8"?>']
+    if version == 2:
+        L.append(f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(robot.name)} guid="{token}" '
+                 f'description={desc} generationTool="manip-dynamics {__version__}" '
+                 f'variableNamingConvention="structured" numberOfEventIndicators="0">')
+        L.append(f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
+                 'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
+                 'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
+                 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>')
+        L += _units_xml(used)
+        L.append("  <TypeDefinitions>")
+        for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
+            L.append(f'    <SimpleType name="{name}"><Enumeration>')
+            L += [f'      <Item name="{it}" value="{k}"/>' for k, it in enumerate(items)]
+            L.append("    </Enumeration></SimpleType>")
+        L.append("  </TypeDefinitions>")
+    else:
+        L.append(f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(robot.name)} '
+                 f'instantiationToken="{token}" description={desc} generationTool="manip-dynamics {__version__}" '
+                 'variableNamingConvention="structured">')
+        L.append(f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
+                 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" '
+                 'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
+                 'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>')
+        L += _units_xml(used)
+        L.append("  <TypeDefinitions>")
+        for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
+            L.append(f'    <EnumerationType name="{name}">')
+            L += [f'      <Item name="{it}" value="{k}"/>' for k, it in enumerate(items)]
+            L.append("    </EnumerationType>")
+        L.append("  </TypeDefinitions>")
+    L.append("  <LogCategories>")
+    L += [f'    <Category name="{k}" description={quoteattr(d)}/>' for k, d in LOG_CATEGORIES.items()]
+    L.append("  </LogCategories>")
+    L.append('  <DefaultExperiment startTime="0" stopTime="2" tolerance="1e-06" stepSize="0.001"/>')
+    L.append("  <ModelVariables>")
+    for v in variables:
+        L.append(_variable_xml(v, version))
+    L.append("  </ModelVariables>")
+    L.append("  <ModelStructure>")
+    index = {v.vr: k + 1 for k, v in enumerate(variables)}  # FMI 2: 1-based position
+    if version == 2:
+        deps_in = " ".join(str(index[v.vr]) for v in inputs)
+        L.append("    <Outputs>")
+        for v in outputs:
+            L.append(f'      <Unknown index="{index[v.vr]}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>')
+        L.append("    </Outputs>")
+        L.append("    <InitialUnknowns>")
+        L += [f'      <Unknown index="{index[v.vr]}"/>' for v in outputs]
+        L.append("    </InitialUnknowns>")
+    else:
+        deps_in = " ".join(str(v.vr) for v in inputs)
+        for v in outputs:
+            L.append(f'    <Output valueReference="{v.vr}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>')
+        L += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in outputs]
+    L.append("  </ModelStructure>")
+    L.append("</fmiModelDescription>")
+    return "\n".join(L) + "\n"
+
+
+def _variable_xml(v: Variable, version: int) -> str:
+    head = f'name={quoteattr(v.name)} valueReference="{v.vr}" description={quoteattr(v.description)}'
+    caus = f'causality="{v.causality}" variability="{v.variability}"'
+    unit = f' unit="{v.unit}"' if v.unit and v.type == "Real" else ""
+    if v.causality in ("parameter", "input"):
+        start_val = str(int(v.start)) if v.type in ("Integer", "Enumeration") else (
+            "true" if v.start else "false") if v.type == "Boolean" else repr(v.start)
+        start = f' start="{start_val}"'
+    else:
+        start = ""
+    initial = ' initial="exact"' if v.causality == "parameter" else (
+        ' initial="calculated"' if v.causality == "output" else "")
+    declared = f' declaredType="{v.declared}"' if v.declared else ""
+    if version == 2:
+        tag = v.type
+        return f"    <ScalarVariable {head} {caus}{initial}><{tag}{declared}{start}{unit}/></ScalarVariable>"
+    tag = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}[v.type]
+    return f"    <{tag} {head} {caus}{initial}{declared}{start}{unit}/>"
+
+
+def _doc(robot: Robot, version: int, variables: list[Variable]) -> str:
+    rows = "\n".join(
+        f"<tr><td>{html.escape(v.name)}</td><td>{v.causality}</td><td>{v.unit}</td>"
+        f"<td>{html.escape(v.description)}</td></tr>"
+        for v in variables
+    )
+    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(robot.name)}</title></head><body>"
+            f"<h1>{html.escape(robot.name)}: manipulator dynamics FMU (FMI {version}.0 Co-Simulation)</h1>"
+            f"<p>{robot.n} joints. Parameters: {html.escape(robot.source)}.</p>"
+            "<p>Forward dynamics q'' = M(q)^-1 (tau + J^T w - V - G - tau_friction), integrated by SUNDIALS CVODE "
+            "(BDF, dense direct Newton; relative tolerance from the importer, default 1e-6). Stick-slip transitions "
+            "are state events located by CVODE's root finder inside doStep. Inputs are held over a step. "
+            "FMI 3 variables are scalars with the same names and value references as in FMI 2.</p>"
+            f"<table border='1'><tr><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>{rows}"
+            "</table></body></html>")
+
+
+def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "stick_slip") -> Path:
+    """Write OUT.fmu for ``robot``: FMI 2.0 or 3.0 Co-Simulation."""
+    if version not in (2, 3):
+        raise BuildError(f"--fmi must be 2 or 3, got {version}")
+    out = Path(out)
+    text = robot_file(robot, friction_model)
+    digest = hashlib.sha256(f"{version}\n{text}".encode()).hexdigest()
+    token = "{" + str(uuid.UUID(digest[:32])) + "}"
+    model_id = "manip_" + "".join(c if c.isalnum() else "_" for c in robot.name)
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        (root / "resources").mkdir()
+        (root / "resources" / "robot.txt").write_text(text)
+        if robot.urdf:
+            (root / "resources" / "robot.urdf").write_text(robot.urdf)
+        variables = describe(root / "resources", version)
+        (root / "modelDescription.xml").write_text(model_description(robot, variables, version, model_id, token))
+        (root / "binaries" / PLATFORM[version]).mkdir(parents=True)
+        shutil.copy(fmu_library(version), root / "binaries" / PLATFORM[version] / f"{model_id}.so")
+        (root / "documentation").mkdir()
+        (root / "documentation" / "index.html").write_text(_doc(robot, version, variables))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp_out = out.with_suffix(".fmu.part")
+        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+            for p in sorted(root.rglob("*")):
+                if p.is_file():
+                    z.write(p, p.relative_to(root).as_posix())
+        tmp_out.replace(out)
+    return out
