@@ -27,6 +27,15 @@ double manip_friction_sliding(const manip_friction *f, double qd, double dir)
     return f->viscous * qd + s * coulomb_level(f, qd);
 }
 
+/* Within a sliding mode the Coulomb sign is the mode's direction, not sgn(qd): the
+ * right-hand side stays smooth for the integrator, and the stop indicator g = qd
+ * marks where the mode ends. */
+double manip_friction_mode(const manip_friction *f, double qd, double dir)
+{
+    if (dir == 0.0) return manip_friction_sliding(f, qd, 0.0);
+    return f->viscous * qd + (dir > 0.0 ? 1.0 : -1.0) * coulomb_level(f, qd);
+}
+
 double manip_friction_smooth(const manip_friction *f, double qd)
 {
     return f->viscous * qd + tanh(qd / f->smooth_velocity) * coulomb_level(f, qd);
@@ -63,7 +72,7 @@ int manip_stick_slip_solve(manip_model *m, const double *q, const double *qd, co
         qdd[i] = 0.0;
         if (!stuck[i]) {
             slide[ns++] = i;
-            tau_f[i] = manip_friction_sliding(&m->joint[i].friction, qd[i], dir ? dir[i] : 0.0);
+            tau_f[i] = manip_friction_mode(&m->joint[i].friction, qd[i], dir ? dir[i] : 0.0);
         }
     }
     /* sliding block: M_FF qdd_F = b_F - tau_f_F  (qdd_S = 0) */
@@ -102,7 +111,10 @@ int manip_stick_slip_modes(manip_model *m, const double *q, const double *qd, co
     const int n = m->n;
     int count = 0;
     for (int i = 0; i < n; ++i)
-        if (qd[i] != 0.0) stuck[i] = 0;
+        if (qd[i] != 0.0) {
+            stuck[i] = 0;
+            dir[i] = qd[i] > 0.0 ? 1.0 : -1.0;
+        }
     /* Release the most violated stuck joint until every stuck joint holds; each
      * joint is released at most once, so this ends after at most n solves. */
     for (;;) {

@@ -177,6 +177,9 @@ int manip_energy(manip_model *m, const double *q, const double *qd,
 /* Friction torque of a sliding joint at velocity qd; dir (+1/-1) gives the
  * direction when qd == 0 (at break-away). */
 double manip_friction_sliding(const manip_friction *f, double qd, double dir);
+/* Friction of a joint sliding in direction dir (+1/-1) of its current mode: the
+ * Coulomb sign is dir whatever the sign of qd (dir = 0: sgn(qd)). */
+double manip_friction_mode(const manip_friction *f, double qd, double dir);
 /* Smooth friction: sgn replaced by tanh(qd / smooth_velocity). */
 double manip_friction_smooth(const manip_friction *f, double qd);
 /* Friction torques for the model's joints under model `kind` (none/smooth);
@@ -185,9 +188,11 @@ int manip_friction_torques(manip_model *m, int kind, const double *qd, double *t
 
 /* Stick-slip: given the stuck set (stuck[i] != 0 means qd_i = 0 and held),
  * solve  M qdd = tau - V - G - tau_f  with qdd_i = 0 for stuck joints and
- * tau_f from the friction law for sliding joints (dir[i] gives the sliding
- * direction of a joint with qd_i == 0; may be NULL). Returns qdd (n) and
- * tau_f (n); for stuck joints tau_f is the reaction from the torque balance. */
+ * tau_f from the friction law for sliding joints. dir[i] (+1/-1) is the sliding
+ * direction of the current mode: it fixes the sign of the Coulomb term, so that
+ * the right-hand side stays smooth within a mode; dir[i] = 0 (or dir = NULL)
+ * uses sgn(qd_i). Returns qdd (n) and tau_f (n); for stuck joints tau_f is the
+ * reaction from the torque balance. */
 int manip_stick_slip_solve(manip_model *m, const double *q, const double *qd, const double *tau,
                            const int *stuck, const double *dir, double *qdd, double *tau_f);
 /* Event indicators for CVODE's root finder: a sliding joint stops when
@@ -195,7 +200,7 @@ int manip_stick_slip_solve(manip_model *m, const double *q, const double *qd, co
  * crosses 0. */
 void manip_stick_slip_indicators(const manip_model *m, const int *stuck, const double *qd,
                                  const double *tau_f, double *g);
-/* Choose a consistent mode: joints with qd_i != 0 slide; joints with qd_i == 0
+/* Choose a consistent mode: joints with qd_i != 0 slide (dir_i = sgn qd_i); joints with qd_i == 0
  * start stuck and the most violated one (|tau_f| > static) is released, in the
  * direction of its reaction, until all stuck joints hold. Writes stuck, dir,
  * qdd, tau_f. Returns the number of joints released via *released (may be NULL). */

@@ -149,7 +149,7 @@ fmu_instance *fmu_instantiate(const char *name, const char *resource_dir, fmu_lo
     if (!fi) return NULL;
     fi->log = log;
     fi->log_env = env;
-    fi->log_mask = logging_on ? LOG_ALL : 0;
+    fi->log_mask = logging_on ? (LOG_ALL & ~LOG_CALLS) : 0; /* every FMI call only on request */
     fi->name = malloc(strlen(name ? name : "") + 1);
     if (!fi->name) { free(fi); return NULL; }
     strcpy(fi->name, name ? name : "");

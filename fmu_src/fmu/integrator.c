@@ -103,8 +103,8 @@ int fmu_accelerations(fmu_instance *fi, const double *q, const double *qd, doubl
         int nstuck = 0;
         for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
         if (nstuck) return manip_stick_slip_solve(m, q, qd, tau, fi->stuck, fi->dir, qdd, tau_f);
-        for (int i = 0; i < n; ++i) { /* all sliding: the O(n) ABA with the dynamic law */
-            tau_f[i] = manip_friction_sliding(&m->joint[i].friction, qd[i], fi->dir[i]);
+        for (int i = 0; i < n; ++i) { /* all sliding: the O(n) ABA, Coulomb sign from the mode */
+            tau_f[i] = manip_friction_mode(&m->joint[i].friction, qd[i], fi->dir[i]);
             tnet[i] = tau[i] - tau_f[i];
         }
         return manip_aba(m, q, qd, tnet, qdd);
@@ -290,12 +290,30 @@ static int handle_roots(fmu_instance *fi, double t)
     return 0;
 }
 
+/* Inputs change at communication points: a stuck joint whose reaction now exceeds
+ * its static limit breaks away here (the indicator jumped, CVODE sees no crossing). */
+static int check_modes_at_step_start(fmu_instance *fi)
+{
+    int nstuck = 0;
+    for (int i = 0; i < fi->n; ++i) nstuck += fi->stuck[i];
+    if (!nstuck) return 0;
+    int released = 0;
+    if (select_modes(fi, &released)) return -1;
+    if (released) {
+        fi->friction_events += released;
+        fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: %d stuck joint(s) slip as the inputs change", fi->time, released);
+        fi->cv->restart = 1;
+    }
+    return 0;
+}
+
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
 {
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
     double *x = N_VGetArrayPointer(cv->y);
     int flag, events = 0;
+    if (cv->nroots && check_modes_at_step_start(fi)) return FMU_ERROR;
     if (cv->restart || cv->t != fi->time) {
         memcpy(x, fi->q, (size_t)n * sizeof(double));
         memcpy(x + n, fi->qd, (size_t)n * sizeof(double));

@@ -1,0 +1,186 @@
+"""Run a manipulator FMU (FMI 2.0 or 3.0 Co-Simulation) through FMPy.
+
+The archive is extracted and the binary loaded once; ``Runner`` keeps one
+instance and offers name-based access plus the per-step calls, which are the
+plain FMI calls with value references resolved in advance.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from collections.abc import Iterable, Sequence
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+from fmpy.fmi3 import FMU3Slave
+
+try:
+    from fmpy import calloc, free
+except ImportError:  # pragma: no cover - older FMPy
+    from fmpy.fmi2 import calloc, free  # type: ignore[no-redef]
+
+FRICTION_MODELS = {"none": 0, "smooth": 1, "stick_slip": 2}
+INTEGRATORS = {"bdf": 0, "adams": 1}
+
+
+class FMUError(RuntimeError):
+    """An FMI call returned Error or Discard; the message is the FMU's log."""
+
+
+@dataclass
+class LogRecord:
+    status: int
+    category: str
+    message: str
+
+
+@dataclass
+class Runner:
+    path: Path
+    instance_name: str = "manip"
+    logging: bool = True
+    log: list[LogRecord] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.path = Path(self.path)
+        self.md = read_model_description(str(self.path))
+        self.version = int(self.md.fmiVersion[0])
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.types = {v.name: v.type for v in self.md.modelVariables}
+        self.n = sum(1 for v in self.md.modelVariables if v.name.startswith("tau["))
+        self._dir = tempfile.mkdtemp(prefix="manip-fmu-")
+        extract(str(self.path), self._dir)
+        cs = self.md.coSimulation
+        kw = {"guid": self.md.guid, "unzipDirectory": self._dir, "modelIdentifier": cs.modelIdentifier,
+              "instanceName": self.instance_name}
+        if self.version == 2:
+            self.fmu = FMU2Slave(**kw)
+            self._cb = fmi2CallbackFunctions()
+            self._cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(self._cb))
+            self.fmu.instantiate(callbacks=self._cb, loggingOn=self.logging)
+        else:
+            self.fmu = FMU3Slave(**kw)
+            self.fmu.instantiate(loggingOn=self.logging, logMessage=self._log3)
+        self.time = 0.0
+        self.vr_tau = self.vrs(f"tau[{i + 1}]" for i in range(self.n))
+
+    # ---- logging ------------------------------------------------------------
+    def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
+        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
+
+    def _log3(self, env: object, status: int, category: bytes, message: bytes) -> None:
+        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
+
+    def errors(self) -> str:
+        return "; ".join(r.message for r in self.log if r.status >= 2)
+
+    def _call(self, fn, *args):  # type: ignore[no-untyped-def]
+        try:
+            return fn(*args)
+        except Exception as e:
+            raise FMUError(f"{e}: {self.errors()}") from None
+
+    # ---- variables ------------------------------------------------------------
+    def vrs(self, names: Iterable[str]) -> list[int]:
+        return [self.vr[n] for n in names]
+
+    def set(self, **values: float) -> None:
+        """Set variables by name; use ``set_values`` for names with brackets."""
+        self.set_values(values)
+
+    def set_values(self, values: dict[str, float | int | str]) -> None:
+        for name, value in values.items():
+            t = self.types[name]
+            if t == "Enumeration":
+                code = {**FRICTION_MODELS, **INTEGRATORS}.get(value, value) if isinstance(value, str) else value
+                if self.version == 2:
+                    self._call(self.fmu.setInteger, [self.vr[name]], [int(code)])
+                else:
+                    self._call(self.fmu.setInt64, [self.vr[name]], [int(code)])
+            elif t in ("Integer", "Int32"):
+                fn = self.fmu.setInteger if self.version == 2 else self.fmu.setInt32
+                self._call(fn, [self.vr[name]], [int(value)])
+            elif t == "Boolean":
+                self._call(self.fmu.setBoolean, [self.vr[name]], [bool(value)])
+            else:
+                self._call(self._set_real, [self.vr[name]], [float(value)])
+
+    def _set_real(self, vrs: Sequence[int], values: Sequence[float]) -> None:
+        if self.version == 2:
+            self.fmu.setReal(vrs, values)
+        else:
+            self.fmu.setFloat64(vrs, values)
+
+    def get_real(self, vrs: Sequence[int]) -> list[float]:
+        return self.fmu.getReal(vrs) if self.version == 2 else self.fmu.getFloat64(vrs)
+
+    def get(self, name: str) -> float | int | bool:
+        t = self.types[name]
+        vr = [self.vr[name]]
+        if t == "Boolean":
+            return bool(self.fmu.getBoolean(vr)[0])
+        if t in ("Integer", "Int32"):
+            return int((self.fmu.getInteger if self.version == 2 else self.fmu.getInt32)(vr)[0])
+        if t == "Enumeration":
+            return int((self.fmu.getInteger if self.version == 2 else self.fmu.getInt64)(vr)[0])
+        return float(self.get_real(vr)[0])
+
+    def vector(self, base: str, count: int | None = None) -> np.ndarray:
+        k = self.n if count is None else count
+        return np.array(self.get_real(self.vrs(f"{base}[{i + 1}]" for i in range(k))))
+
+    def stuck(self) -> np.ndarray:
+        return np.array(self.fmu.getBoolean(self.vrs(f"stuck[{i + 1}]" for i in range(self.n))), dtype=bool)
+
+    # ---- life cycle ---------------------------------------------------------------
+    def initialize(self, tolerance: float | None = None, start_time: float = 0.0, **params: float | str) -> None:
+        if self.version == 2:
+            self._call(self.fmu.setupExperiment, tolerance, start_time)
+            self._call(self.fmu.enterInitializationMode)
+        else:
+            self._call(self.fmu.enterInitializationMode, tolerance, start_time)
+        self.set_values(params)
+        self._call(self.fmu.exitInitializationMode)
+        self.time = start_time
+
+    def set_tau(self, tau: Sequence[float]) -> None:
+        self._call(self._set_real, self.vr_tau, list(map(float, tau)))
+
+    def step(self, h: float) -> None:
+        self._call(self.fmu.doStep, self.time, h)
+        self.time += h
+
+    def reset(self) -> None:
+        self._call(self.fmu.reset)
+        self.time = 0.0
+
+    def close(self) -> None:
+        try:
+            self.fmu.terminate()
+        except Exception:
+            pass
+        self.fmu.freeInstance()
+        self.fmu.freeLibrary()
+        shutil.rmtree(self._dir, ignore_errors=True)
+
+    def __enter__(self) -> Runner:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

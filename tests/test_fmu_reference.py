@@ -1,0 +1,150 @@
+"""The FMU through FMPy (1 ms steps) against independent integrations: Pinocchio's ABA with
+scipy's solve_ivp (rtol 1e-11), and for the lecture's arms their closed-form equations of motion.
+q at t = 2 s agrees to 1e-6."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.integrate import solve_ivp
+
+from harness.presets import panda, puma560, rp, rr
+from harness.robot import Friction, Robot
+from harness.urdf import load_urdf
+from tests.conftest import PANDA_LOCK, panda_urdf
+from tests.fmu_fixtures import fmus, simulate  # noqa: F401
+from tests.pin_ref import pin_model_from_dh, pin_model_from_urdf
+
+FRICTION = Friction(viscous=0.5, coulomb=0.2, static=0.3, stribeck_velocity=0.05, smooth_velocity=0.01)
+STOP, H = 2.0, 1e-3
+
+
+def smooth_friction(f: Friction, qd: np.ndarray) -> np.ndarray:
+    level = f.coulomb + (f.static - f.coulomb) * np.exp(-((qd / f.stribeck_velocity) ** 2))
+    return f.viscous * qd + np.tanh(qd / f.smooth_velocity) * level
+
+
+def pin_reference(model: pin.Model, q0: np.ndarray, tau: np.ndarray, friction: Friction | None) -> np.ndarray:
+    data = model.createData()
+    n = model.nv
+
+    def f(_t: float, x: np.ndarray) -> np.ndarray:
+        q, qd = x[:n], x[n:]
+        tf = smooth_friction(friction, qd) if friction else 0.0
+        return np.concatenate([qd, pin.aba(model, data, q, qd, tau - tf)])
+
+    sol = solve_ivp(f, (0, STOP), np.concatenate([q0, np.zeros(n)]), method="DOP853", rtol=1e-11, atol=1e-12)
+    assert sol.success
+    return sol.y[:n, -1]
+
+
+def fmu_final_q(fmus, robot: Robot, tau: np.ndarray, friction: bool, version: int = 2) -> np.ndarray:
+    params = {"friction_model": "smooth" if friction else "none"}
+    _, out, r = simulate(fmus.get(robot, version, key=f"{robot.name}-ref"), STOP, H, tau=lambda t, r: tau,
+                         tolerance=1e-10, **params)
+    r.close()
+    return out["q"][-1]
+
+
+def check(fmus, robot: Robot, model: pin.Model, friction: bool, version: int = 2) -> None:
+    q0 = np.array(robot.q0) if robot.q0 else np.zeros(robot.n)
+    data = model.createData()
+    tau = pin.computeGeneralizedGravity(model, data, q0) + 0.5  # near gravity compensation: a slow, smooth motion
+    ref = pin_reference(model, q0, tau, FRICTION if friction else None)
+    got = fmu_final_q(fmus, robot.with_friction(FRICTION), tau, friction, version)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6)
+    assert np.abs(got - q0).max() > 1e-2  # it did move
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_panda_against_pinocchio(fmus, version):
+    check(fmus, panda(), pin_model_from_urdf(str(panda_urdf()), PANDA_LOCK), friction=True, version=version)
+
+
+@pytest.mark.parametrize("friction", [False, True])
+def test_puma560_against_pinocchio(fmus, friction):
+    robot = puma560()
+    model, _ = pin_model_from_dh(robot)
+    check(fmus, robot, model, friction)
+
+
+TEST_URDF = """<robot name="testarm">
+  <link name="world"/>
+  <link name="base"><inertial><mass value="2"/><inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="fix" type="fixed"><parent link="world"/><child link="base"/><origin xyz="0 0 0.1"/></joint>
+  <link name="l1"><inertial><origin xyz="0.05 0 0.1" rpy="0.1 0.2 0.3"/><mass value="1.5"/>
+    <inertia ixx="0.02" iyy="0.03" izz="0.015" ixy="0.001" ixz="0" iyz="0.002"/></inertial></link>
+  <joint name="j1" type="continuous"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.2" rpy="0 0 0.5"/><axis xyz="0 0 1"/><dynamics damping="0.3" friction="0.1"/></joint>
+  <link name="l2"><inertial><origin xyz="0 0.1 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.008" izz="0.012" ixy="0" ixz="0.001" iyz="0"/></inertial></link>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.1 0 0.3" rpy="1.2 0 0"/><axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint>
+  <link name="l3"><inertial><origin xyz="0 0 0.05"/><mass value="0.5"/>
+    <inertia ixx="0.002" iyy="0.002" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="j3" type="prismatic"><parent link="l2"/><child link="l3"/>
+    <origin xyz="0 0.2 0" rpy="0 0.4 0"/><axis xyz="0.6 0 0.8"/><limit lower="-1" upper="1" effort="10" velocity="1"/></joint>
+  <link name="tool"><inertial><origin xyz="0 0 0.02"/><mass value="0.3"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="tj" type="fixed"><parent link="l3"/><child link="tool"/><origin xyz="0 0 0.1" rpy="0 0 1"/></joint>
+</robot>"""
+
+
+def test_urdf_made_in_the_test_against_pinocchio(fmus, tmp_path):
+    robot = load_urdf(TEST_URDF)
+    # <dynamics damping friction> map to viscous and Coulomb
+    assert robot.joints[0].friction.viscous == 0.3 and robot.joints[0].friction.coulomb == 0.1
+    robot = replace(robot, q0=(0.3, -0.4, 0.1))
+    # Pinocchio parametrizes a continuous joint by (cos, sin): its reference uses a revolute joint instead
+    pin_urdf = TEST_URDF.replace('type="continuous"', 'type="revolute"').replace(
+        '<axis xyz="0 0 1"/><dynamics', '<axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/><dynamics')
+    check(fmus, robot, pin.buildModelFromXML(pin_urdf), friction=True)
+
+
+def lecture_reference(robot: Robot, tau: np.ndarray, eom) -> np.ndarray:
+    q0 = np.array(robot.q0) if robot.q0 else np.zeros(2)
+
+    def f(_t: float, x: np.ndarray) -> np.ndarray:
+        M, V, G = eom(x[:2], x[2:])
+        return np.concatenate([x[2:], np.linalg.solve(M, tau - V - G)])
+
+    sol = solve_ivp(f, (0, STOP), np.concatenate([q0, np.zeros(2)]), method="DOP853", rtol=1e-11, atol=1e-12)
+    return sol.y[:2, -1]
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_rr_against_the_lecture_equations(fmus, version):
+    l1, l2, m1, m2, g = 1.0, 1.0, 1.0, 1.0, 9.81
+    tau = np.array([3.0, -1.0])
+
+    def eom(q, qd):
+        c1, c2, s2, c12 = np.cos(q[0]), np.cos(q[1]), np.sin(q[1]), np.cos(q[0] + q[1])
+        M = np.array([[l2**2 * m2 + 2 * l1 * l2 * m2 * c2 + l1**2 * (m1 + m2), l2**2 * m2 + l1 * l2 * m2 * c2],
+                      [l2**2 * m2 + l1 * l2 * m2 * c2, l2**2 * m2]])
+        V = np.array([-m2 * l1 * l2 * s2 * qd[1] ** 2 - 2 * m2 * l1 * l2 * s2 * qd[0] * qd[1],
+                      m2 * l1 * l2 * s2 * qd[0] ** 2])
+        G = np.array([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12])
+        return M, V, G
+
+    robot = rr(l1, l2, m1, m2, g)
+    np.testing.assert_allclose(fmu_final_q(fmus, robot, tau, False, version), lecture_reference(robot, tau, eom),
+                               rtol=0, atol=1e-6)
+
+
+def test_rp_against_the_lecture_equations(fmus):
+    l1, m1, m2, izz1, izz2, g = 0.5, 1.0, 1.0, 0.1, 0.05, 9.81
+    tau = np.array([6.0, 9.0])
+
+    def eom(q, qd):
+        th, d2 = q
+        M = np.diag([m1 * l1**2 + izz1 + izz2 + m2 * d2**2, m2])
+        V = np.array([2 * m2 * d2 * qd[0] * qd[1], -m2 * d2 * qd[0] ** 2])
+        G = np.array([(m1 * l1 + m2 * d2) * g * np.cos(th), m2 * g * np.sin(th)])
+        return M, V, G
+
+    robot = rp(l1, m1, m2, izz1, izz2, g)
+    np.testing.assert_allclose(fmu_final_q(fmus, robot, tau, False), lecture_reference(robot, tau, eom),
+                               rtol=0, atol=1e-6)
