@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 APT_PACKAGES := cmake libsundials-dev python3-venv
 
-.PHONY: all deps venv build fmus demo test test-c test-py lint bench clean
+.PHONY: all deps venv build fmus demo test test-c test-py test-asan lint bench clean
 
 all: build
 
@@ -55,16 +55,27 @@ test-c: build
 test-py: venv build
 	$(PY) -m pytest -q
 
+# Every pytest test again over a core and FMU built with AddressSanitizer and UBSan.
+ASAN_BUILD := build-asan
+test-asan: venv
+	cmake -S fmu_src -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DMANIP_SANITIZE=ON -DFMI_HEADERS_DIR="$(FMI_HEADERS)" >/dev/null
+	cmake --build $(ASAN_BUILD) -j 2
+	MANIP_CORE_LIB=$(CURDIR)/$(ASAN_BUILD)/libmanipcore.so \
+	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" \
+	ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+	$(PY) -m pytest -q -p no:cacheprovider
+
 lint: venv
 	$(PY) -m ruff check harness tests bench
 
-test: test-c lint test-py
+test: test-c lint test-py test-asan
 
 # The benchmark compiles Pinocchio header-only against Debian's Eigen.
 bench: venv build
+	$(PY) bench/fmu_sim.py
 	@[ -d /usr/include/eigen3 ] || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq libeigen3-dev >/dev/null; } || \
 	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py
 
 clean:
-	rm -rf $(BUILD) $(VENV)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(VENV)

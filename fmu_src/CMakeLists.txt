@@ -86,3 +86,8 @@ foreach(v 2 3)
   set_target_properties(manip_fmi${v} PROPERTIES PREFIX "" C_VISIBILITY_PRESET hidden)
   target_link_options(manip_fmi${v} PRIVATE -Wl,--exclude-libs,ALL -Wl,--no-undefined)
 endforeach()
+
+# ---- the benchmark's minimal FMI 2 master (bench/fmu_sim.py runs it) ---------
+add_executable(fmu_driver ../bench/fmu_driver.c)
+target_include_directories(fmu_driver PRIVATE ${FMI_HEADERS_DIR})
+target_link_libraries(fmu_driver PRIVATE ${CMAKE_DL_LIBS} m)

@@ -9,9 +9,9 @@ import numpy as np
 
 from . import __version__
 from .core import CoreError, Dynamics
-from .robots import resolve
 from .dh_table import DHTableError
 from .fmu_build import BuildError, build_fmu
+from .robots import resolve
 from .urdf import URDFError
 
 
@@ -73,8 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_args(b)
     b.add_argument("-o", "--output", required=True, help="the .fmu to write")
     b.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (default 2)")
-    b.add_argument("--friction", choices=("none", "smooth", "stick_slip"), default="stick_slip",
-                   help="start value of the friction_model parameter (default stick_slip)")
+    b.add_argument(
+        "--friction",
+        choices=("none", "smooth", "stick_slip"),
+        default="stick_slip",
+        help="start value of the friction_model parameter (default stick_slip)",
+    )
     b.set_defaults(func=cmd_build)
     d = sub.add_parser("dynamics", help="print M, V, G and qdd of a robot at a state")
     _robot_args(d)

@@ -1,22 +1,22 @@
 """DH-table robot files (TOML or YAML).
 
-    name = "my_arm"
-    convention = "dh"            # classic DH (thesis eq. 2.3/2.4) or "mdh" (Craig)
-    gravity = [0, 0, -9.81]
-    tool = { xyz = [0, 0, 0.1], rpy = [0, 0, 0] }
-    q0 = [0, 0]
+name = "my_arm"
+convention = "dh"            # classic DH (thesis eq. 2.3/2.4) or "mdh" (Craig)
+gravity = [0, 0, -9.81]
+tool = { xyz = [0, 0, 0.1], rpy = [0, 0, 0] }
+q0 = [0, 0]
 
-    [[joint]]
-    type = "revolute"            # or "prismatic"
-    a = 0.0                      # MDH: a_{i-1}
-    alpha = 1.5707963267948966   # MDH: alpha_{i-1}
-    d = 0.1
-    theta = 0.0
-    armature = 0.0
-    friction = { viscous = 0.1, coulomb = 0.2, static = 0.3, stribeck_velocity = 0.0 }
-    mass = 1.0
-    com = [0, 0, 0.05]
-    inertia = [0.01, 0.01, 0.005, 0, 0, 0]   # Ixx Iyy Izz Ixy Ixz Iyz about the COM
+[[joint]]
+type = "revolute"            # or "prismatic"
+a = 0.0                      # MDH: a_{i-1}
+alpha = 1.5707963267948966   # MDH: alpha_{i-1}
+d = 0.1
+theta = 0.0
+armature = 0.0
+friction = { viscous = 0.1, coulomb = 0.2, static = 0.3, stribeck_velocity = 0.0 }
+mass = 1.0
+com = [0, 0, 0.05]
+inertia = [0.01, 0.01, 0.005, 0, 0, 0]   # Ixx Iyy Izz Ixy Ixz Iyz about the COM
 """
 
 from __future__ import annotations

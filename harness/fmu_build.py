@@ -113,9 +113,14 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
             put(f"{p}.inertia[{k + 1}]", link.inertia[k])
         p = f"joint[{i + 1}]"
         f = j.friction
-        for name, v in (("viscous", f.viscous), ("coulomb", f.coulomb), ("static", f.static),
-                        ("stribeck_velocity", f.stribeck_velocity), ("smooth_velocity", f.smooth_velocity),
-                        ("armature", j.armature)):
+        for name, v in (
+            ("viscous", f.viscous),
+            ("coulomb", f.coulomb),
+            ("static", f.static),
+            ("stribeck_velocity", f.stribeck_velocity),
+            ("smooth_velocity", f.smooth_velocity),
+            ("armature", j.armature),
+        ):
             put(f"{p}.{name}", v)
         if j.frame == "urdf":
             for k in range(3):
@@ -170,13 +175,17 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
     desc = quoteattr(f"Manipulator dynamics of {robot.name} ({robot.n} joints): forward dynamics integrated by CVODE")
     L = ['<?xml version="1.0" encoding="UTF-8"?>']
     if version == 2:
-        L.append(f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(robot.name)} guid="{token}" '
-                 f'description={desc} generationTool="manip-dynamics {__version__}" '
-                 f'variableNamingConvention="structured" numberOfEventIndicators="0">')
-        L.append(f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
-                 'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
-                 'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
-                 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>')
+        L.append(
+            f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(robot.name)} guid="{token}" '
+            f'description={desc} generationTool="manip-dynamics {__version__}" '
+            f'variableNamingConvention="structured" numberOfEventIndicators="0">'
+        )
+        L.append(
+            f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
+            'canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
+            'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
+            'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>'
+        )
         L += _units_xml(used)
         L.append("  <TypeDefinitions>")
         for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
@@ -185,13 +194,17 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
             L.append("    </Enumeration></SimpleType>")
         L.append("  </TypeDefinitions>")
     else:
-        L.append(f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(robot.name)} '
-                 f'instantiationToken="{token}" description={desc} generationTool="manip-dynamics {__version__}" '
-                 'variableNamingConvention="structured">')
-        L.append(f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
-                 'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" '
-                 'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
-                 'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>')
+        L.append(
+            f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(robot.name)} '
+            f'instantiationToken="{token}" description={desc} generationTool="manip-dynamics {__version__}" '
+            'variableNamingConvention="structured">'
+        )
+        L.append(
+            f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
+            'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" '
+            'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
+            'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>'
+        )
         L += _units_xml(used)
         L.append("  <TypeDefinitions>")
         for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
@@ -213,7 +226,9 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
         deps_in = " ".join(str(index[v.vr]) for v in inputs)
         L.append("    <Outputs>")
         for v in outputs:
-            L.append(f'      <Unknown index="{index[v.vr]}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>')
+            L.append(
+                f'      <Unknown index="{index[v.vr]}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>'
+            )
         L.append("    </Outputs>")
         L.append("    <InitialUnknowns>")
         L += [f'      <Unknown index="{index[v.vr]}"/>' for v in outputs]
@@ -221,7 +236,9 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
     else:
         deps_in = " ".join(str(v.vr) for v in inputs)
         for v in outputs:
-            L.append(f'    <Output valueReference="{v.vr}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>')
+            L.append(
+                f'    <Output valueReference="{v.vr}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>'
+            )
         L += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in outputs]
     L.append("  </ModelStructure>")
     L.append("</fmiModelDescription>")
@@ -233,13 +250,21 @@ def _variable_xml(v: Variable, version: int) -> str:
     caus = f'causality="{v.causality}" variability="{v.variability}"'
     unit = f' unit="{v.unit}"' if v.unit and v.type == "Real" else ""
     if v.causality in ("parameter", "input"):
-        start_val = str(int(v.start)) if v.type in ("Integer", "Enumeration") else (
-            "true" if v.start else "false") if v.type == "Boolean" else repr(v.start)
+        start_val = (
+            str(int(v.start))
+            if v.type in ("Integer", "Enumeration")
+            else ("true" if v.start else "false")
+            if v.type == "Boolean"
+            else repr(v.start)
+        )
         start = f' start="{start_val}"'
     else:
         start = ""
-    initial = ' initial="exact"' if v.causality == "parameter" else (
-        ' initial="calculated"' if v.causality == "output" else "")
+    initial = (
+        ' initial="exact"'
+        if v.causality == "parameter"
+        else (' initial="calculated"' if v.causality == "output" else "")
+    )
     declared = f' declaredType="{v.declared}"' if v.declared else ""
     if version == 2:
         tag = v.type
@@ -254,15 +279,17 @@ def _doc(robot: Robot, version: int, variables: list[Variable]) -> str:
         f"<td>{html.escape(v.description)}</td></tr>"
         for v in variables
     )
-    return (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(robot.name)}</title></head><body>"
-            f"<h1>{html.escape(robot.name)}: manipulator dynamics FMU (FMI {version}.0 Co-Simulation)</h1>"
-            f"<p>{robot.n} joints. Parameters: {html.escape(robot.source)}.</p>"
-            "<p>Forward dynamics q'' = M(q)^-1 (tau + J^T w - V - G - tau_friction), integrated by SUNDIALS CVODE "
-            "(BDF, dense direct Newton; relative tolerance from the importer, default 1e-6). Stick-slip transitions "
-            "are state events located by CVODE's root finder inside doStep. Inputs are held over a step. "
-            "FMI 3 variables are scalars with the same names and value references as in FMI 2.</p>"
-            f"<table border='1'><tr><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>{rows}"
-            "</table></body></html>")
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(robot.name)}</title></head><body>"
+        f"<h1>{html.escape(robot.name)}: manipulator dynamics FMU (FMI {version}.0 Co-Simulation)</h1>"
+        f"<p>{robot.n} joints. Parameters: {html.escape(robot.source)}.</p>"
+        "<p>Forward dynamics q'' = M(q)^-1 (tau + J^T w - V - G - tau_friction), integrated by SUNDIALS CVODE "
+        "(BDF, dense direct Newton; relative tolerance from the importer, default 1e-6). Stick-slip transitions "
+        "are state events located by CVODE's root finder inside doStep. Inputs are held over a step. "
+        "FMI 3 variables are scalars with the same names and value references as in FMI 2.</p>"
+        f"<table border='1'><tr><th>name</th><th>causality</th><th>unit</th><th>description</th></tr>{rows}"
+        "</table></body></html>"
+    )
 
 
 def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "stick_slip") -> Path:

@@ -62,8 +62,12 @@ class Runner:
         self._dir = tempfile.mkdtemp(prefix="manip-fmu-")
         extract(str(self.path), self._dir)
         cs = self.md.coSimulation
-        kw = {"guid": self.md.guid, "unzipDirectory": self._dir, "modelIdentifier": cs.modelIdentifier,
-              "instanceName": self.instance_name}
+        kw = {
+            "guid": self.md.guid,
+            "unzipDirectory": self._dir,
+            "modelIdentifier": cs.modelIdentifier,
+            "instanceName": self.instance_name,
+        }
         if self.version == 2:
             self.fmu = FMU2Slave(**kw)
             self._cb = fmi2CallbackFunctions()

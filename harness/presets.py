@@ -116,8 +116,11 @@ def panda() -> Robot:
 
     path = example_robot_data_path("panda_description/urdf/panda.urdf")
     robot = load_urdf(path, lock={"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0}, name="panda")
-    return replace(robot, q0=(0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
-                   source=f"example-robot-data {path.name} (fingers locked)")
+    return replace(
+        robot,
+        q0=(0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
+        source=f"example-robot-data {path.name} (fingers locked)",
+    )
 
 
 def example_robot_data_path(rel: str) -> Path:
@@ -128,7 +131,9 @@ def example_robot_data_path(rel: str) -> Path:
         cand = Path(sp) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" / rel
         if cand.exists():
             return cand
-    raise FileNotFoundError(f"example-robot-data is not installed (looked for robots/{rel}): pip install example-robot-data")
+    raise FileNotFoundError(
+        f"example-robot-data is not installed (looked for robots/{rel}): pip install example-robot-data"
+    )
 
 
 PRESETS.update({"puma560": puma560, "panda": panda})

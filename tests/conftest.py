@@ -91,3 +91,6 @@ def with_random_friction(rng: np.random.Generator, robot: Robot) -> Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)
+
+
+from tests.fmu_fixtures import fmus  # noqa: E402, F401  (the session's FMU builds, a fixture)

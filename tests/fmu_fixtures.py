@@ -29,8 +29,15 @@ def fmus(tmp_path_factory: pytest.TempPathFactory) -> FMUCache:
     return FMUCache(tmp_path_factory.mktemp("fmus"))
 
 
-def simulate(path: Path, stop: float, h: float, tau=None, tolerance: float | None = None,
-             outputs: tuple[str, ...] = ("q",), **params) -> tuple[np.ndarray, dict[str, np.ndarray], Runner]:
+def simulate(
+    path: Path,
+    stop: float,
+    h: float,
+    tau=None,
+    tolerance: float | None = None,
+    outputs: tuple[str, ...] = ("q",),
+    **params,
+) -> tuple[np.ndarray, dict[str, np.ndarray], Runner]:
     """Co-simulate: tau(t, runner) -> torques held over each step. Returns t, {output: (steps+1, n)}, runner."""
     r = Runner(path)
     r.initialize(tolerance=tolerance, **params)

@@ -15,7 +15,7 @@ from harness.presets import panda, puma560, rp, rr
 from harness.robot import Friction, Robot
 from harness.urdf import load_urdf
 from tests.conftest import PANDA_LOCK, panda_urdf
-from tests.fmu_fixtures import fmus, simulate  # noqa: F401
+from tests.fmu_fixtures import simulate
 from tests.pin_ref import pin_model_from_dh, pin_model_from_urdf
 
 FRICTION = Friction(viscous=0.5, coulomb=0.2, static=0.3, stribeck_velocity=0.05, smooth_velocity=0.01)
@@ -43,8 +43,9 @@ def pin_reference(model: pin.Model, q0: np.ndarray, tau: np.ndarray, friction: F
 
 def fmu_final_q(fmus, robot: Robot, tau: np.ndarray, friction: bool, version: int = 2) -> np.ndarray:
     params = {"friction_model": "smooth" if friction else "none"}
-    _, out, r = simulate(fmus.get(robot, version, key=f"{robot.name}-ref"), STOP, H, tau=lambda t, r: tau,
-                         tolerance=1e-10, **params)
+    _, out, r = simulate(
+        fmus.get(robot, version, key=f"{robot.name}-ref"), STOP, H, tau=lambda t, r: tau, tolerance=1e-10, **params
+    )
     r.close()
     return out["q"][-1]
 
@@ -100,7 +101,9 @@ def test_urdf_made_in_the_test_against_pinocchio(fmus, tmp_path):
     robot = replace(robot, q0=(0.3, -0.4, 0.1))
     # Pinocchio parametrizes a continuous joint by (cos, sin): its reference uses a revolute joint instead
     pin_urdf = TEST_URDF.replace('type="continuous"', 'type="revolute"').replace(
-        '<axis xyz="0 0 1"/><dynamics', '<axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/><dynamics')
+        '<axis xyz="0 0 1"/><dynamics',
+        '<axis xyz="0 0 1"/><limit lower="-10" upper="10" effort="1" velocity="1"/><dynamics',
+    )
     check(fmus, robot, pin.buildModelFromXML(pin_urdf), friction=True)
 
 
@@ -122,16 +125,22 @@ def test_rr_against_the_lecture_equations(fmus, version):
 
     def eom(q, qd):
         c1, c2, s2, c12 = np.cos(q[0]), np.cos(q[1]), np.sin(q[1]), np.cos(q[0] + q[1])
-        M = np.array([[l2**2 * m2 + 2 * l1 * l2 * m2 * c2 + l1**2 * (m1 + m2), l2**2 * m2 + l1 * l2 * m2 * c2],
-                      [l2**2 * m2 + l1 * l2 * m2 * c2, l2**2 * m2]])
-        V = np.array([-m2 * l1 * l2 * s2 * qd[1] ** 2 - 2 * m2 * l1 * l2 * s2 * qd[0] * qd[1],
-                      m2 * l1 * l2 * s2 * qd[0] ** 2])
+        M = np.array(
+            [
+                [l2**2 * m2 + 2 * l1 * l2 * m2 * c2 + l1**2 * (m1 + m2), l2**2 * m2 + l1 * l2 * m2 * c2],
+                [l2**2 * m2 + l1 * l2 * m2 * c2, l2**2 * m2],
+            ]
+        )
+        V = np.array(
+            [-m2 * l1 * l2 * s2 * qd[1] ** 2 - 2 * m2 * l1 * l2 * s2 * qd[0] * qd[1], m2 * l1 * l2 * s2 * qd[0] ** 2]
+        )
         G = np.array([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12])
         return M, V, G
 
     robot = rr(l1, l2, m1, m2, g)
-    np.testing.assert_allclose(fmu_final_q(fmus, robot, tau, False, version), lecture_reference(robot, tau, eom),
-                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(
+        fmu_final_q(fmus, robot, tau, False, version), lecture_reference(robot, tau, eom), rtol=0, atol=1e-6
+    )
 
 
 def test_rp_against_the_lecture_equations(fmus):
@@ -146,5 +155,6 @@ def test_rp_against_the_lecture_equations(fmus):
         return M, V, G
 
     robot = rp(l1, m1, m2, izz1, izz2, g)
-    np.testing.assert_allclose(fmu_final_q(fmus, robot, tau, False), lecture_reference(robot, tau, eom),
-                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(
+        fmu_final_q(fmus, robot, tau, False), lecture_reference(robot, tau, eom), rtol=0, atol=1e-6
+    )

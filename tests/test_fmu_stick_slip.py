@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from harness.presets import rr
 from harness.robot import Friction
-from tests.fmu_fixtures import fmus, simulate  # noqa: F401
+from tests.fmu_fixtures import simulate
 
 H = 1e-3
 
@@ -34,10 +34,15 @@ def event_times(runner, text: str) -> list[float]:
 @pytest.mark.parametrize("version", [2, 3])
 def test_a_joint_held_below_break_away_stays_exactly_at_rest(fmus, version):
     path = fmus.get(horizontal_rr(), version)
-    params = {**friction_params(1, Friction(coulomb=1.5, static=2.0)), **friction_params(2, Friction(coulomb=1.5, static=2.0)),
-              "q0[1]": 0.3, "q0[2]": -0.2}
-    t, out, r = simulate(path, 5.0, H, tau=lambda t, r: [1.9 * np.sin(t), -1.5], tolerance=1e-8,
-                         outputs=("q", "qd"), **params)
+    params = {
+        **friction_params(1, Friction(coulomb=1.5, static=2.0)),
+        **friction_params(2, Friction(coulomb=1.5, static=2.0)),
+        "q0[1]": 0.3,
+        "q0[2]": -0.2,
+    }
+    t, out, r = simulate(
+        path, 5.0, H, tau=lambda t, r: [1.9 * np.sin(t), -1.5], tolerance=1e-8, outputs=("q", "qd"), **params
+    )
     assert np.abs(out["q"] - [0.3, -0.2]).max() < 1e-12
     assert np.all(out["qd"] == 0.0)
     assert r.stuck().all() and r.get("friction_events") == 0
@@ -51,8 +56,10 @@ def test_a_torque_ramp_breaks_away_at_the_predicted_step(fmus):
     where the ramp k t exceeds its static limit; joint 2 (static 3) keeps holding."""
     path = fmus.get(horizontal_rr(), 2)
     k, static = 1.0, 2.0
-    params = {**friction_params(1, Friction(coulomb=1.5, static=static)),
-              **friction_params(2, Friction(coulomb=1.5, static=3.0))}
+    params = {
+        **friction_params(1, Friction(coulomb=1.5, static=static)),
+        **friction_params(2, Friction(coulomb=1.5, static=3.0)),
+    }
     t, out, r = simulate(path, 3.0, H, tau=lambda t, r: [k * t, 0.0], tolerance=1e-8, outputs=("q", "qd"), **params)
     n_break = int(np.argmax(k * t > static))  # first point where tau exceeds the static limit
     assert np.all(out["qd"][: n_break + 1, 0] == 0.0)  # at rest up to that point
@@ -79,7 +86,7 @@ def test_break_away_time_found_by_root_finding(fmus):
 
     def f(_t, x):
         q2, qd2 = x
-        M12, M22, G1, G2, V1 = terms(q2, qd2)
+        _, M22, _, G2, _ = terms(q2, qd2)
         tf2 = fc2 * (np.sign(qd2) if qd2 != 0 else -1.0)  # released downwards at t = 0
         return [qd2, (0.0 - G2 - tf2) / M22]
 
@@ -92,8 +99,10 @@ def test_break_away_time_found_by_root_finding(fmus):
     ref = solve_ivp(f, (0, 2), [0.0, 0.0], events=reaction_hits_limit, rtol=1e-12, atol=1e-12, method="DOP853")
     t_star = ref.t_events[0][0]
     path = fmus.get(rr(), 2)
-    params = {**friction_params(1, Friction(coulomb=5.0, static=static1)),
-              **friction_params(2, Friction(coulomb=fc2, static=fc2))}
+    params = {
+        **friction_params(1, Friction(coulomb=5.0, static=static1)),
+        **friction_params(2, Friction(coulomb=fc2, static=fc2)),
+    }
     _, _, r = simulate(path, 1.5, H, tau=lambda t, r: [tau1, 0.0], tolerance=1e-10, **params)
     slips = event_times(r, "joint 1 slips")
     assert slips, r.log
@@ -106,8 +115,11 @@ def test_sliding_uses_the_dynamic_coefficient(fmus):
     stops at t = 2 M11 / 1.5, having turned qd0^2 M11 / (2 * 1.5). The static coefficient (3)
     would give half of that. Then it sticks."""
     path = fmus.get(horizontal_rr(), 2)
-    params = {**friction_params(1, Friction(coulomb=1.5, static=3.0)),
-              **friction_params(2, Friction(coulomb=50.0, static=100.0)), "qd0[1]": 2.0}
+    params = {
+        **friction_params(1, Friction(coulomb=1.5, static=3.0)),
+        **friction_params(2, Friction(coulomb=50.0, static=100.0)),
+        "qd0[1]": 2.0,
+    }
     _, out, r = simulate(path, 8.0, H, tolerance=1e-10, outputs=("q", "qd"), **params)
     M11 = 5.0
     t_stop, angle = 2.0 * M11 / 1.5, 4.0 * M11 / 3.0
@@ -135,8 +147,14 @@ def test_coupled_joints_stick_together_and_stay(fmus):
 def test_friction_never_raises_the_energy(fmus, model):
     path = fmus.get(rr(), 2)
     fr = Friction(viscous=0.05, coulomb=0.4, static=0.6, stribeck_velocity=0.1, smooth_velocity=1e-3)
-    params = {**friction_params(1, fr), **friction_params(2, fr), "q0[1]": 0.5, "q0[2]": 0.3,
-              "friction_model": model, **{f"joint[{i}].stribeck_velocity": 0.1 for i in (1, 2)}}
+    params = {
+        **friction_params(1, fr),
+        **friction_params(2, fr),
+        "q0[1]": 0.5,
+        "q0[2]": 0.3,
+        "friction_model": model,
+        **{f"joint[{i}].stribeck_velocity": 0.1 for i in (1, 2)},
+    }
     r_out = simulate(path, 4.0, H, tolerance=1e-9, outputs=("q",), **params)
     _, _, r = r_out
     E = []

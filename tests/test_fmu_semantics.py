@@ -1,0 +1,161 @@
+"""Co-simulation semantics of the FMU: validation, saved states, reset, threads, energy
+conservation, and refusals of bad parameters, inputs and call orders."""
+
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+from fmpy.validation import validate_fmu
+
+from harness.fmu_runner import FMUError, Runner
+from harness.presets import PRESETS, panda, preset, rr
+
+H = 1e-3
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+@pytest.mark.parametrize("version", [2, 3])
+def test_fmpy_validate_every_preset(fmus, name, version):
+    problems = validate_fmu(str(fmus.get(preset(name), version)))
+    assert problems == []
+
+
+def drive(r: Runner, steps: int, t0: float = 0.0) -> np.ndarray:
+    out = []
+    for k in range(steps):
+        t = t0 + k * H
+        r.set_tau([3.0 * np.sin(5 * t), -2.0 * np.cos(3 * t)])
+        r.step(H)
+        out.append(np.concatenate([r.vector("q"), r.vector("qd"), r.vector("tau_friction")]))
+    return np.array(out)
+
+
+STICKY = {"joint[1].coulomb": 1.0, "joint[1].static": 1.5, "joint[2].coulomb": 1.0, "joint[2].static": 1.5}
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_restoring_a_saved_state_reproduces_the_run_bitwise(fmus, version):
+    r = Runner(fmus.get(rr(), version))
+    r.initialize(tolerance=1e-8, **STICKY)
+    drive(r, 500)
+    state = r.fmu.getFMUState() if version == 3 else r.fmu.getFMUstate()
+    t_saved = r.time
+    first = drive(r, 800, t_saved)
+    # restore the saved state, and a serialized copy, and continue with the same inputs
+    r.fmu.setFMUState(state) if version == 3 else r.fmu.setFMUstate(state)
+    r.time = t_saved
+    again = drive(r, 800, t_saved)
+    np.testing.assert_array_equal(again, first)
+    blob = r.fmu.serializeFMUState(state) if version == 3 else r.fmu.serializeFMUstate(state)
+    copy = r.fmu.deserializeFMUState(blob) if version == 3 else r.fmu.deSerializeFMUstate(blob)
+    r.fmu.setFMUState(copy) if version == 3 else r.fmu.setFMUstate(copy)
+    r.time = t_saved
+    np.testing.assert_array_equal(drive(r, 800, t_saved), first)
+    assert r.get("friction_events") > 0  # the rollback crossed stick-slip events
+    r.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_reset_then_a_second_run_equals_the_first(fmus, version):
+    r = Runner(fmus.get(rr(), version))
+    r.initialize(tolerance=1e-8, **STICKY)
+    first = drive(r, 1000)
+    r.reset()
+    r.initialize(tolerance=1e-8, **STICKY)
+    np.testing.assert_array_equal(drive(r, 1000), first)
+    r.close()
+
+
+def test_two_instances_in_two_threads_equal_running_alone(fmus):
+    path = fmus.get(panda(), 2)
+
+    def run(out: list) -> None:
+        with Runner(path) as r:
+            r.initialize(tolerance=1e-8, friction_model="stick_slip")
+            rows = []
+            for k in range(1500):
+                r.set_tau(2.0 * np.sin(np.arange(7) + 4.0 * k * H))
+                r.step(H)
+                rows.append(r.vector("q"))
+            out.append(np.array(rows))
+
+    alone: list = []
+    run(alone)
+    results: list[list] = [[], []]
+    threads = [threading.Thread(target=run, args=(results[i],)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for res in results:
+        np.testing.assert_array_equal(res[0], alone[0])
+
+
+def test_energy_is_conserved_without_friction_and_torque(fmus):
+    """Frictionless, torque-free Panda at tolerance 1e-9: relative drift of K + U below 1e-7 over 10 s."""
+    r = Runner(fmus.get(panda(), 2))
+    r.initialize(tolerance=1e-9, friction_model="none", **{f"qd0[{i + 1}]": 0.5 for i in range(7)})
+    E = []
+    for _ in range(10_000):
+        r.step(H)
+        E.append(r.get("kinetic_energy") + r.get("potential_energy"))
+    E = np.array(E)
+    scale = max(abs(E[0]), r.get("kinetic_energy"))
+    assert np.abs(E - E[0]).max() / scale < 1e-7
+    r.close()
+
+
+def test_bad_parameter_refused_at_end_of_initialization_naming_it(fmus):
+    r = Runner(fmus.get(rr(), 2))
+    with pytest.raises(FMUError, match=r"link\[2\]\.mass = -1: must be > 0"):
+        r.initialize(**{"link[2].mass": -1.0})
+    r.close()
+    r = Runner(fmus.get(rr(), 3))
+    with pytest.raises(FMUError, match=r"link\[1\]\.inertia breaks the triangle inequality"):
+        r.initialize(**{"link[1].inertia[1]": 1.0, "link[1].inertia[2]": 1.0, "link[1].inertia[3]": 3.0})
+    r.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_nan_or_inf_input_is_refused_with_a_message(fmus, version):
+    r = Runner(fmus.get(rr(), version))
+    r.initialize()
+    for bad in (float("nan"), float("inf")):
+        with pytest.raises(FMUError, match=r"tau\[2\] = (nan|inf) refused: the value must be finite"):
+            r.set_tau([0.0, bad])
+    with pytest.raises(FMUError, match=r"q0\[1\] is a fixed parameter"):
+        r.set_values({"q0[1]": 1.0})
+    r.step(H)  # still usable
+    r.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_wrong_call_order_gives_an_error_status(fmus, version):
+    r = Runner(fmus.get(rr(), version))
+    with pytest.raises(FMUError, match="DoStep must not be called in state Instantiated"):
+        r._call(r.fmu.doStep, 0.0, H)
+    r.initialize()
+    with pytest.raises(FMUError, match="ExitInitializationMode must not be called in state Step Mode"):
+        r._call(r.fmu.exitInitializationMode)
+    with pytest.raises(FMUError, match="differs from the FMU's time"):
+        r._call(r.fmu.doStep, 5.0, H)
+    r.close()
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_cvode_failure_is_a_discard_with_flag_and_time_and_the_instance_can_be_restored(fmus, version):
+    r = Runner(fmus.get(rr(), version))
+    r.initialize(tolerance=1e-8, friction_model="none")
+    drive(r, 100)
+    state = r.fmu.getFMUState() if version == 3 else r.fmu.getFMUstate()
+    t_saved = r.time
+    r.set_tau([1e300, 0.0])  # finite, but the motion overflows
+    with pytest.raises(FMUError, match=r"discard.*CVODE failed with CV_\w+ \(flag -?\d+\) at t = "):
+        r.step(H)
+    r.fmu.setFMUState(state) if version == 3 else r.fmu.setFMUstate(state)
+    r.time = t_saved
+    drive(r, 100, t_saved)  # continues normally
+    assert np.all(np.isfinite(r.vector("q")))
+    r.close()
