@@ -30,6 +30,7 @@ INTEGRATORS = ("bdf", "adams")
 
 # SI base-unit exponents (kg, m, s, rad) of the units the FMU uses
 UNITS: dict[str, dict[str, int]] = {
+    "1": {},
     "s": {"s": 1},
     "m": {"m": 1},
     "m/s": {"m": 1, "s": -1},
@@ -154,8 +155,8 @@ def describe(resources: Path, version: int = 2) -> list[Variable]:
 def _units_xml(used: set[str]) -> list[str]:
     out = ["  <UnitDefinitions>"]
     for u in sorted(used):
-        exps = " ".join(f'{k}="{v}"' for k, v in UNITS[u].items())
-        out.append(f'    <Unit name="{u}"><BaseUnit {exps}/></Unit>')
+        exps = "".join(f' {k}="{v}"' for k, v in UNITS[u].items())
+        out.append(f'    <Unit name="{u}"><BaseUnit{exps}/></Unit>')
     out.append("  </UnitDefinitions>")
     return out
 

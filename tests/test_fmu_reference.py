@@ -41,8 +41,10 @@ def pin_reference(model: pin.Model, q0: np.ndarray, tau: np.ndarray, friction: F
     return sol.y[:n, -1]
 
 
-def fmu_final_q(fmus, robot: Robot, tau: np.ndarray, friction: bool, version: int = 2) -> np.ndarray:
-    params = {"friction_model": "smooth" if friction else "none"}
+def fmu_final_q(
+    fmus, robot: Robot, tau: np.ndarray, friction: bool, version: int = 2, integrator: str = "bdf"
+) -> np.ndarray:
+    params = {"friction_model": "smooth" if friction else "none", "integrator": integrator}
     _, out, r = simulate(
         fmus.get(robot, version, key=f"{robot.name}-ref"), STOP, H, tau=lambda t, r: tau, tolerance=1e-10, **params
     )
@@ -118,8 +120,8 @@ def lecture_reference(robot: Robot, tau: np.ndarray, eom) -> np.ndarray:
     return sol.y[:2, -1]
 
 
-@pytest.mark.parametrize("version", [2, 3])
-def test_rr_against_the_lecture_equations(fmus, version):
+@pytest.mark.parametrize(("version", "integrator"), [(2, "bdf"), (3, "bdf"), (2, "adams")])
+def test_rr_against_the_lecture_equations(fmus, version, integrator):
     l1, l2, m1, m2, g = 1.0, 1.0, 1.0, 1.0, 9.81
     tau = np.array([3.0, -1.0])
 

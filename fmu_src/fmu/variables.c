@@ -107,7 +107,7 @@ int fmu_build_variables(fmu_instance *fi)
     }
     CHECK(!vec(b, "p_tool", fi->p_tool, 3, CA_OUTPUT, VA_CONTINUOUS, "m", "tool frame position, base coordinates",
                G_POSE));
-    CHECK(!vec(b, "quat_tool", fi->quat_tool, 4, CA_OUTPUT, VA_CONTINUOUS, NULL,
+    CHECK(!vec(b, "quat_tool", fi->quat_tool, 4, CA_OUTPUT, VA_CONTINUOUS, "1",
                "tool frame orientation, unit quaternion (w, x, y, z), base coordinates", G_POSE));
     CHECK(x = real(b, "kinetic_energy", &fi->kinetic_energy, CA_OUTPUT, VA_CONTINUOUS, "J",
                    "kinetic energy 1/2 qd^T M qd"));
@@ -184,7 +184,7 @@ int fmu_build_variables(fmu_instance *fi)
             CHECK(!vec(b, base, J->rpy, 3, CA_PARAMETER, VA_FIXED, "rad", "joint orientation (URDF roll pitch yaw)",
                        G_NONE));
             snprintf(base, sizeof base, "joint[%d].axis", i + 1);
-            CHECK(!vec(b, base, J->axis, 3, CA_PARAMETER, VA_FIXED, NULL, "joint axis in the joint frame (URDF)",
+            CHECK(!vec(b, base, J->axis, 3, CA_PARAMETER, VA_FIXED, "1", "joint axis in the joint frame (URDF)",
                        G_NONE));
         } else {
             const char *conv = J->frame == MANIP_DH ? "classic DH" : "modified DH (Craig, a_{i-1})";
