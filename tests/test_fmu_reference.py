@@ -16,6 +16,7 @@ from harness.robot import Friction, Robot
 from harness.urdf import load_urdf
 from tests.conftest import PANDA_LOCK, panda_urdf
 from tests.fmu_fixtures import simulate
+from tests.lecture import rp_mvg, rr_mvg
 from tests.pin_ref import pin_model_from_dh, pin_model_from_urdf
 
 FRICTION = Friction(viscous=0.5, coulomb=0.2, static=0.3, stribeck_velocity=0.05, smooth_velocity=0.01)
@@ -126,22 +127,11 @@ def test_rr_against_the_lecture_equations(fmus, version, integrator):
     tau = np.array([3.0, -1.0])
 
     def eom(q, qd):
-        c1, c2, s2, c12 = np.cos(q[0]), np.cos(q[1]), np.sin(q[1]), np.cos(q[0] + q[1])
-        M = np.array(
-            [
-                [l2**2 * m2 + 2 * l1 * l2 * m2 * c2 + l1**2 * (m1 + m2), l2**2 * m2 + l1 * l2 * m2 * c2],
-                [l2**2 * m2 + l1 * l2 * m2 * c2, l2**2 * m2],
-            ]
-        )
-        V = np.array(
-            [-m2 * l1 * l2 * s2 * qd[1] ** 2 - 2 * m2 * l1 * l2 * s2 * qd[0] * qd[1], m2 * l1 * l2 * s2 * qd[0] ** 2]
-        )
-        G = np.array([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12])
-        return M, V, G
+        return rr_mvg(q, qd, l1, l2, m1, m2, g)
 
     robot = rr(l1, l2, m1, m2, g)
     np.testing.assert_allclose(
-        fmu_final_q(fmus, robot, tau, False, version), lecture_reference(robot, tau, eom), rtol=0, atol=1e-6
+        fmu_final_q(fmus, robot, tau, False, version, integrator), lecture_reference(robot, tau, eom), rtol=0, atol=1e-6
     )
 
 
@@ -150,11 +140,7 @@ def test_rp_against_the_lecture_equations(fmus):
     tau = np.array([6.0, 9.0])
 
     def eom(q, qd):
-        th, d2 = q
-        M = np.diag([m1 * l1**2 + izz1 + izz2 + m2 * d2**2, m2])
-        V = np.array([2 * m2 * d2 * qd[0] * qd[1], -m2 * d2 * qd[0] ** 2])
-        G = np.array([(m1 * l1 + m2 * d2) * g * np.cos(th), m2 * g * np.sin(th)])
-        return M, V, G
+        return rp_mvg(q, qd, l1, m1, m2, izz1, izz2, g)
 
     robot = rp(l1, m1, m2, izz1, izz2, g)
     np.testing.assert_allclose(

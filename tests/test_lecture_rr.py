@@ -7,6 +7,7 @@ import pytest
 
 from harness import CoreError, Dynamics
 from harness.presets import rr
+from tests.lecture import rr_mvg
 
 RTOL = 1e-10
 
@@ -50,17 +51,8 @@ def test_joint_torques_match_the_newton_euler_example(rng):
 def test_M_V_G_B_C(rng):
     for l1, l2, m1, m2, g, q, qd, _ in cases(rng):
         dyn = Dynamics(rr(l1, l2, m1, m2, g))
-        c1, c2, s2, c12 = np.cos(q[0]), np.cos(q[1]), np.sin(q[1]), np.cos(q.sum())
-        M = np.array(
-            [
-                [l2**2 * m2 + 2 * l1 * l2 * m2 * c2 + l1**2 * (m1 + m2), l2**2 * m2 + l1 * l2 * m2 * c2],
-                [l2**2 * m2 + l1 * l2 * m2 * c2, l2**2 * m2],
-            ]
-        )
-        V = np.array(
-            [-m2 * l1 * l2 * s2 * qd[1] ** 2 - 2 * m2 * l1 * l2 * s2 * qd[0] * qd[1], m2 * l1 * l2 * s2 * qd[0] ** 2]
-        )
-        G = np.array([m2 * l2 * g * c12 + (m1 + m2) * l1 * g * c1, m2 * l2 * g * c12])
+        M, V, G = rr_mvg(q, qd, l1, l2, m1, m2, g)
+        s2 = np.sin(q[1])
         close(dyn.mass_matrix(q), M)
         close(dyn.coriolis(q, qd), V)
         close(dyn.gravity(q), G)
