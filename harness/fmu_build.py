@@ -161,8 +161,20 @@ def _units_xml(used: set[str]) -> list[str]:
     return out
 
 
-def _fmt(v: float) -> str:
-    return repr(float(v)) if v != int(v) or abs(v) > 1e15 else str(int(v))
+def _enumeration_types(version: int) -> list[str]:
+    """TypeDefinitions: FMI 2 wraps an Enumeration in a SimpleType, FMI 3 has EnumerationType."""
+    head, tail = (
+        ('<SimpleType name="{}"><Enumeration>', "</Enumeration></SimpleType>")
+        if version == 2
+        else ('<EnumerationType name="{}">', "</EnumerationType>")
+    )
+    out = ["  <TypeDefinitions>"]
+    for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
+        out.append("    " + head.format(name))
+        out += [f'      <Item name="{it}" value="{k}"/>' for k, it in enumerate(items)]
+        out.append("    " + tail)
+    out.append("  </TypeDefinitions>")
+    return out
 
 
 def _direct_feedthrough(v: Variable) -> bool:
@@ -187,13 +199,6 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
             'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
             'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>'
         )
-        L += _units_xml(used)
-        L.append("  <TypeDefinitions>")
-        for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
-            L.append(f'    <SimpleType name="{name}"><Enumeration>')
-            L += [f'      <Item name="{it}" value="{k}"/>' for k, it in enumerate(items)]
-            L.append("    </Enumeration></SimpleType>")
-        L.append("  </TypeDefinitions>")
     else:
         L.append(
             f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(robot.name)} '
@@ -206,13 +211,8 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
             'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
             'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>'
         )
-        L += _units_xml(used)
-        L.append("  <TypeDefinitions>")
-        for name, items in (("FrictionModel", FRICTION_MODELS), ("Integrator", INTEGRATORS)):
-            L.append(f'    <EnumerationType name="{name}">')
-            L += [f'      <Item name="{it}" value="{k}"/>' for k, it in enumerate(items)]
-            L.append("    </EnumerationType>")
-        L.append("  </TypeDefinitions>")
+    L += _units_xml(used)
+    L += _enumeration_types(version)
     L.append("  <LogCategories>")
     L += [f'    <Category name="{k}" description={quoteattr(d)}/>' for k, d in LOG_CATEGORIES.items()]
     L.append("  </LogCategories>")
