@@ -38,13 +38,12 @@ venv: $(VENV)/.installed
 FMI_HEADERS = $$($(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
 
 build: venv
-	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" >/dev/null
+	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
+	  -DMANIP_PYTHON="$(CURDIR)/$(PY)" >/dev/null
 	cmake --build $(BUILD) -j 2
 
-# The presets as FMUs, FMI 2.0 and 3.0, in build/fmus/
+# The presets as FMUs, FMI 2.0 and 3.0, in build/fmus/ (CMake's fmus target, part of the build)
 fmus: build
-	@for r in rr rp puma560 panda; do for v in 2 3; do \
-	  $(VENV)/bin/manip build $$r -o $(BUILD)/fmus/$$r-fmi$$v.fmu --fmi $$v || exit 1; done; done
 
 demo: fmus
 	$(PY) -m harness.demo

@@ -91,3 +91,21 @@ endforeach()
 add_executable(fmu_driver ../bench/fmu_driver.c)
 target_include_directories(fmu_driver PRIVATE ${FMI_HEADERS_DIR})
 target_link_libraries(fmu_driver PRIVATE ${CMAKE_DL_LIBS} m)
+
+# ---- the presets as .fmu archives (build/fmus/), packaged by `manip build` -----
+set(MANIP_PYTHON "" CACHE FILEPATH "Python with the harness installed; enables the fmus target")
+if(MANIP_PYTHON)
+  set(MANIP_FMU_ARCHIVES)
+  foreach(robot rr rp puma560 panda)
+    foreach(v 2 3)
+      set(out ${CMAKE_BINARY_DIR}/fmus/${robot}-fmi${v}.fmu)
+      add_custom_command(OUTPUT ${out}
+        COMMAND ${CMAKE_COMMAND} -E env MANIP_CORE_LIB=$<TARGET_FILE:manipcore>
+                ${MANIP_PYTHON} -m harness.cli build ${robot} -o ${out} --fmi ${v}
+        DEPENDS manip_fmi${v} manipcore ${CMAKE_SOURCE_DIR}/../harness/fmu_build.py
+        COMMENT "Packaging ${robot}-fmi${v}.fmu" VERBATIM)
+      list(APPEND MANIP_FMU_ARCHIVES ${out})
+    endforeach()
+  endforeach()
+  add_custom_target(fmus ALL DEPENDS ${MANIP_FMU_ARCHIVES})
+endif()
