@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 APT_PACKAGES := cmake libsundials-dev python3-venv
 
-.PHONY: all deps venv build fmus demo test test-c test-py test-asan lint bench clean
+.PHONY: all deps venv build fmus demo recordings test test-c test-py test-asan lint bench clean
 
 all: build
 
@@ -75,6 +75,10 @@ bench: venv build
 	@[ -d /usr/include/eigen3 ] || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq libeigen3-dev >/dev/null; } || \
 	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py
+
+# The sample logs in recordings/ (each under 2 MB)
+recordings: build
+	$(PY) -m harness.recordings
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD) $(VENV)

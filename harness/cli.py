@@ -11,6 +11,9 @@ from . import __version__
 from .core import CoreError, Dynamics
 from .dh_table import DHTableError
 from .fmu_build import BuildError, build_fmu
+from .fmu_runner import FMUError
+from .mcap_log import LogError
+from .profiles import ProfileError
 from .robots import resolve
 from .urdf import URDFError
 
@@ -59,6 +62,49 @@ def cmd_build(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sets(items: list[str]) -> dict[str, float | str]:
+    out: dict[str, float | str] = {}
+    for it in items:
+        name, _, val = it.partition("=")
+        if not val:
+            raise ValueError(f"--set expects NAME=VALUE, got {it!r}")
+        try:
+            out[name] = float(val)
+        except ValueError:
+            out[name] = val  # enumerations by name: friction_model=smooth
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from .simulate import simulate
+
+    res = simulate(
+        args.robot,
+        args.stop_time,
+        args.step,
+        args.input,
+        args.out,
+        args.fmi,
+        _sets(args.set),
+        args.plot,
+        args.quiet,
+        args.tolerance,
+        argv=["manip", *args.argv],
+    )
+    if not args.quiet:
+        print(
+            f"{res.out}: {res.steps} steps in {res.wall:.2f} s, {res.events} friction events, q = {np.round(res.q, 6)}"
+        )
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from .mcap_log import info
+
+    print(info(args.log))
+    return 0
+
+
 def _robot_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("robot", help="preset (rr, rp, puma560, panda), a .urdf file or a DH table (.toml/.yaml)")
     p.add_argument("--tip", help="URDF: the link that ends the chain (on a branched tree)")
@@ -68,7 +114,7 @@ def _robot_args(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="manip", description="Manipulator dynamics: the FMU and its harness")
     p.add_argument("--version", action="version", version=f"manip {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command")
     b = sub.add_parser("build", help="package a robot as an FMU")
     _robot_args(b)
     b.add_argument("-o", "--output", required=True, help="the .fmu to write")
@@ -80,6 +126,26 @@ def build_parser() -> argparse.ArgumentParser:
         help="start value of the friction_model parameter (default stick_slip)",
     )
     b.set_defaults(func=cmd_build)
+    s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")
+    s.add_argument("robot", nargs="?", default="rr", help="preset, .urdf, DH table or .fmu (default: rr)")
+    s.add_argument("--stop-time", type=float, default=2.0, help="seconds (default 2)")
+    s.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
+    s.add_argument(
+        "--input",
+        default="zero",
+        help="input profile: zero, constant:V, step:T:V, sine:A[:F[:P]], "
+        "chirp:A:F0:F1[:T], a .csv file, pd:TARGET[:KP[:KD]], ct[:A[:F[:KP[:KD]]]] (harness/profiles.py)",
+    )
+    s.add_argument("--out", default="runs/demo.mcap", help="the MCAP log (default runs/demo.mcap)")
+    s.add_argument("--fmi", type=int, choices=(2, 3), default=2)
+    s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="set an FMU parameter")
+    s.add_argument("--tolerance", type=float, help="relative tolerance (default: the FMU's, 1e-6)")
+    s.add_argument("--plot", help="write a PNG of q, qd, tau and friction")
+    s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    s.set_defaults(func=cmd_simulate)
+    i = sub.add_parser("info", help="print the robot, duration, channels and metadata of a run log")
+    i.add_argument("log")
+    i.set_defaults(func=cmd_info)
     d = sub.add_parser("dynamics", help="print M, V, G and qdd of a robot at a state")
     _robot_args(d)
     d.add_argument("--q", help="joint positions, space or comma separated (default: the robot's q0)")
@@ -89,10 +155,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    if args.command is None:  # `manip` alone: the main job, the default robot to runs/demo.mcap
+        argv = ["simulate"]
+        args = build_parser().parse_args(argv)
+    args.argv = argv
     try:
         return int(args.func(args))
-    except (CoreError, URDFError, DHTableError, BuildError, ValueError, FileNotFoundError) as e:
+    except (
+        CoreError,
+        URDFError,
+        DHTableError,
+        BuildError,
+        FMUError,
+        LogError,
+        ProfileError,
+        ValueError,
+        FileNotFoundError,
+    ) as e:
         print(f"manip: error: {e}", file=sys.stderr)
         return 2
 

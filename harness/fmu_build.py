@@ -322,3 +322,75 @@ def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "
                     z.write(p, p.relative_to(root).as_posix())
         tmp_out.replace(out)
     return out
+
+
+def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
+    """Inverse of ``robot_file``: the Robot, and every parameter value by name."""
+    from .robot import Friction, Joint, Link
+
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if not lines or lines[0] != "manip-robot 1":
+        raise BuildError("not a manip robot file")
+    n = int(lines[1].split()[1])
+    kinds = [ln.split()[2:4] for ln in lines[2 : 2 + n]]
+    name, source = "robot", ""
+    values: dict[str, float] = {}
+    for ln in lines[2 + n :]:
+        if ln.startswith("#"):
+            name, _, source = ln[2:].partition(": ")
+            continue
+        key, val = ln.split()
+        values[key] = float(val)
+
+    def vec(base: str, k: int) -> tuple[float, ...]:
+        return tuple(values[f"{base}[{j + 1}]"] for j in range(k))
+
+    joints, links = [], []
+    for i, (jtype, frame) in enumerate(kinds):
+        p = f"joint[{i + 1}]"
+        fr = Friction(
+            *(values[f"{p}.{k}"] for k in ("viscous", "coulomb", "static", "stribeck_velocity", "smooth_velocity"))
+        )
+        kin: dict[str, object] = (
+            {"xyz": vec(f"{p}.xyz", 3), "rpy": vec(f"{p}.rpy", 3), "axis": vec(f"{p}.axis", 3)}
+            if frame == "urdf"
+            else {k: values[f"{p}.{k}"] for k in ("a", "alpha", "d", "theta")}
+        )
+        joints.append(
+            Joint(
+                type=jtype,
+                frame=frame,
+                armature=values[f"{p}.armature"],
+                friction=fr,  # type: ignore[arg-type]
+                **kin,
+            )
+        )  # type: ignore[arg-type]
+        p = f"link[{i + 1}]"
+        links.append(Link(mass=values[f"{p}.mass"], com=vec(f"{p}.com", 3), inertia=vec(f"{p}.inertia", 6)))  # type: ignore[arg-type]
+    robot = Robot(
+        name=name,
+        joints=tuple(joints),
+        links=tuple(links),
+        gravity=vec("gravity", 3),  # type: ignore[arg-type]
+        tool_xyz=vec("tool_xyz", 3),
+        tool_rpy=vec("tool_rpy", 3),  # type: ignore[arg-type]
+        payload_mass=values["payload_mass"],
+        payload_com=vec("payload_com", 3),  # type: ignore[arg-type]
+        q0=vec("q0", n),
+        source=source,
+    )
+    return robot, values
+
+
+def robot_of_fmu(path: Path) -> Robot:
+    """The robot an FMU built by `manip build` carries (resources/robot.txt, robot.urdf)."""
+    from dataclasses import replace
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            text = z.read("resources/robot.txt").decode()
+            urdf = z.read("resources/robot.urdf").decode() if "resources/robot.urdf" in z.namelist() else ""
+    except (zipfile.BadZipFile, KeyError) as e:
+        raise BuildError(f"{path} is not an FMU built by `manip build` ({e})") from None
+    robot, _ = parse_robot_file(text)
+    return replace(robot, urdf=urdf)

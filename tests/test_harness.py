@@ -1,0 +1,221 @@
+"""The harness: MCAP logs (schemas, CRCs, exact round trip, crash safety, bad files), the
+recordings, input profiles and the computed-torque controller."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from harness.fmu_runner import Runner
+from harness.mcap_log import JSON_SCHEMAS, PROTO, LogError, load
+from harness.presets import panda, rr
+from harness.profiles import trajectory
+from harness.recordings import RECORDINGS, ROOT
+from harness.simulate import fmu_for, simulate
+
+ROOT_DIR = Path(__file__).resolve().parent.parent
+STICKY = {
+    "q0[1]": 0.3,
+    "joint[1].coulomb": 2.0,
+    "joint[1].static": 3.0,
+    "joint[2].coulomb": 2.0,
+    "joint[2].static": 8.0,
+}
+
+
+@pytest.fixture(scope="module")
+def rr_log(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("logs") / "rr.mcap"
+    simulate("rr", 1.5, 1e-3, "sine:4:0.7", out, sets=STICKY, quiet=True)
+    return out
+
+
+def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
+    schemas, chans, counts = {}, {}, {}
+    with open(rr_log, "rb") as f:
+        for rec in StreamReader(f, validate_crcs=True).records:
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                chans[rec.id] = rec
+            elif isinstance(rec, Message):
+                ch = chans[rec.channel_id]
+                sch = schemas[ch.schema_id]
+                if ch.message_encoding == "protobuf":
+                    assert sch.encoding == "protobuf"
+                    PROTO[sch.name].FromString(rec.data)
+                else:
+                    assert sch.encoding == "jsonschema"
+                    jsonschema.validate(json.loads(rec.data), json.loads(JSON_SCHEMAS[sch.name]))
+                counts[ch.topic] = counts.get(ch.topic, 0) + 1
+    with open(rr_log, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary.statistics.message_count == sum(counts.values())
+    assert counts["/joint_states"] == 1501 and counts["/tf"] == 1501
+    assert {c.topic for c in chans.values()} >= {
+        "/joint_states",
+        "/joint_friction",
+        "/tf",
+        "/tool_pose",
+        "/energy",
+        "/input/tau",
+        "/friction_events",
+    }
+    assert {s.name for s in schemas.values()} >= {
+        "foxglove.JointStates",
+        "foxglove.FrameTransforms",
+        "foxglove.PoseInFrame",
+        "foxglove.Log",
+    }
+
+
+def test_round_trip_fmu_outputs_to_mcap_is_exact(rr_log):
+    """Run the same FMU again by hand and compare every logged number bitwise."""
+    run = load(rr_log)
+    fmu, _ = fmu_for("rr", 2)
+    with Runner(fmu) as r:
+        r.initialize(**STICKY)
+        rows = [np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")])]
+        for k in range(1500):
+            t = k * 1e-3  # the profile's own arithmetic: A sin(2 pi F t + P)
+            r.set_tau(np.full(2, 4.0 * math.sin(2 * math.pi * 0.7 * t + 0.0)))
+            r.step(1e-3)
+            rows.append(np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")]))
+    want = np.array(rows)
+    got = np.hstack(
+        [run.array("/joint_states", p) for p in ("q", "qd", "qdd")] + [run.array("/joint_friction", "tau_friction")]
+    )
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(run.t, np.round(np.arange(1501) * 1e-3 * 1e9) * 1e-9)
+    assert run.metadata["manip"]["robot"] == "rr"
+
+
+def test_recordings_are_small_and_match_a_fresh_simulation(tmp_path):
+    for name, args in RECORDINGS.items():
+        path = ROOT / f"{name}.mcap"
+        assert path.stat().st_size < 2_000_000, path
+        rec = load(path)
+        fresh = load(simulate(**args, out=tmp_path / f"{name}.mcap", quiet=True).out)
+        np.testing.assert_allclose(
+            fresh.array("/joint_states", "q"), rec.array("/joint_states", "q"), rtol=0, atol=1e-9
+        )
+        assert rec.metadata["manip"]["fmu_sha256"]
+        if name.startswith("rr"):  # the falling arm sticks and slips: the events are logged
+            assert len(rec.events) > 0 and len(rec.events) == len(fresh.events)
+
+
+def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
+    out = tmp_path / "killed.mcap"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "harness.cli", "simulate", "panda", "--stop-time", "60", "--out", str(out), "--quiet"],
+        cwd=ROOT_DIR,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and (not out.exists() or out.stat().st_size < 1_500_000):
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    with pytest.raises(LogError):
+        load(out)
+    run = load(out, allow_truncated=True)
+    assert run.truncated and run.channels["/joint_states"] > 100
+    assert np.all(np.diff(run.t) > 0)
+    res = subprocess.run([sys.executable, "-m", "harness.cli", "info", str(out)], capture_output=True, text=True)
+    assert res.returncode != 0 and "Traceback" not in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "not a complete MCAP log" in res.stderr
+
+
+@pytest.mark.parametrize("damage", ["truncate", "corrupt", "garbage", "empty"])
+def test_manip_info_on_a_bad_file_is_one_line_and_non_zero(rr_log, tmp_path, damage):
+    data = rr_log.read_bytes()
+    bad = tmp_path / f"{damage}.mcap"
+    if damage == "truncate":
+        bad.write_bytes(data[: len(data) // 2])
+    elif damage == "corrupt":
+        b = bytearray(data)
+        for k in range(len(b) // 3, len(b) // 3 + 64):
+            b[k] ^= 0xFF
+        bad.write_bytes(bytes(b))
+    elif damage == "garbage":
+        bad.write_bytes(b"not an mcap file at all" * 100)
+    else:
+        bad.write_bytes(b"")
+    res = subprocess.run([sys.executable, "-m", "harness.cli", "info", str(bad)], capture_output=True, text=True)
+    assert res.returncode != 0
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_computed_torque_tracks_within_the_stated_bound(tmp_path):
+    """Computed torque with the exact model (friction off) leaves only the zero-order hold of the
+    controller: the torque lags the state by up to h, a disturbance d ~ h |d/dt(qdd_d + Kp e + Kd e')|
+    ~ h (w^3 A + Kd w^2 A) = 0.002 (9.3 + 118) ~ 0.25 rad/s^2 for A = 0.3, w = pi, Kp = 400, Kd = 40,
+    which the loop turns into |e| ~ d / Kp ~ 6e-4 rad. Bound: 1e-3 rad at h = 2 ms, and it halves with h."""
+    errs = {}
+    for h in (2e-3, 1e-3):
+        out = simulate(
+            "panda", 2.0, h, "ct:0.3:0.5", tmp_path / f"ct{h}.mcap", sets={"friction_model": "none"}, quiet=True
+        )
+        run = load(out.out)
+        traj = trajectory(np.array(panda().q0), np.full(7, 0.3), 0.5)
+        q = run.array("/joint_states", "q")
+        errs[h] = max(np.abs(q[k] - traj(t)[0]).max() for k, t in enumerate(run.t))
+    assert errs[2e-3] < 1e-3
+    assert errs[1e-3] < 0.6 * errs[2e-3]
+
+
+def test_input_profiles_and_csv(tmp_path):
+    csv = tmp_path / "tau.csv"
+    csv.write_text("time,tau[1],tau[2]\n0,1.0,-1.0\n0.5,2.0,0.5\n")
+    out = simulate("rr", 1.0, 1e-3, str(csv), tmp_path / "csv.mcap", quiet=True)
+    tau = load(out.out).array("/input/tau", "tau")
+    np.testing.assert_array_equal(tau[1], [1.0, -1.0])
+    np.testing.assert_array_equal(tau[-1], [2.0, 0.5])
+    for spec in ("zero", "constant:1,2", "step:0.2:3", "sine:1,2:2", "chirp:1:0.5:3", "pd:0.1,0.2"):
+        simulate("rr", 0.3, 1e-3, spec, tmp_path / "p.mcap", quiet=True)
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "harness.cli",
+            "simulate",
+            "rr",
+            "--input",
+            "sine:1,2,3",
+            "--out",
+            str(tmp_path / "x.mcap"),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2 and "3 values for 2 joints" in res.stderr
+
+
+def test_plot_is_written(rr_log, tmp_path):
+    from harness.plot import plot_run
+
+    png = plot_run(rr_log, tmp_path / "run.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+
+
+def test_harness_load_gives_dataframes(rr_log):
+    run = load(rr_log)
+    df = run.frames["/energy"]
+    assert list(df.columns) == ["kinetic", "potential", "total"]
+    np.testing.assert_allclose(df["total"], df["kinetic"] + df["potential"], rtol=1e-15)
+    assert run.frames["/tf"].shape[0] == 1501
+    _ = rr()
