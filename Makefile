@@ -72,6 +72,8 @@ test: test-c lint test-py test-asan
 # The benchmark compiles Pinocchio header-only against Debian's Eigen.
 bench: venv build
 	$(PY) bench/fmu_sim.py
+	$(PY) bench/logging_overhead.py
+	$(PY) bench/batch.py
 	@[ -d /usr/include/eigen3 ] || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq libeigen3-dev >/dev/null; } || \
 	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py

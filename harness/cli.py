@@ -98,6 +98,36 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .replay import replay
+
+    err = replay(
+        args.log,
+        args.robot,
+        args.out,
+        args.fmi,
+        args.interpolate,
+        args.from_state,
+        args.allow_truncated,
+        quiet=args.quiet,
+        argv=["manip", *args.argv],
+    )
+    print(f"{args.out}: replay of {args.log}")
+    print(f"{'joint':>8s} {'RMS error q':>14s} {'max error q':>14s}")
+    for i, (r, m) in enumerate(zip(err["rms"], err["max"], strict=True)):
+        print(f"{i + 1:8d} {r:14.6g} {m:14.6g}")
+    return 0
+
+
+def cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+
+    df = run_batch(args.spec, args.out, args.workers, args.scheduler, args.quiet)
+    ok = int((df["status"] == "ok").sum()) if not df.empty else 0
+    print(f"{args.out}/summary.parquet: {len(df)} runs, {ok} ok, {len(df) - ok} failed")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from .mcap_log import info
 
@@ -143,6 +173,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="write a PNG of q, qd, tau and friction")
     s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     s.set_defaults(func=cmd_simulate)
+    r = sub.add_parser("replay", help="replay a log's torques (ours, or a ROS 2 bag's JointState efforts)")
+    r.add_argument("log")
+    r.add_argument("robot", nargs="?", help="preset, .urdf, DH table or .fmu (default: the log's robot)")
+    r.add_argument("--out", required=True, help="the replay's MCAP log")
+    r.add_argument("--fmi", type=int, choices=(2, 3), default=2)
+    r.add_argument("--interpolate", choices=("zoh", "linear"), default="zoh")
+    r.add_argument("--from-state", action="store_true", help="start from the recorded initial q, qd")
+    r.add_argument("--allow-truncated", action="store_true", help="replay the readable prefix of a truncated log")
+    r.add_argument("--quiet", action="store_true")
+    r.set_defaults(func=cmd_replay)
+    bt = sub.add_parser("batch", help="run the simulations of a sweep / Monte Carlo spec on Dask")
+    bt.add_argument("spec", help="the batch spec (TOML; see harness/batch.py)")
+    bt.add_argument("--out", required=True, help="output directory: runs/, results/, summary.parquet")
+    bt.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core; 0: serial)")
+    bt.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    bt.add_argument("--quiet", action="store_true")
+    bt.set_defaults(func=cmd_batch)
     i = sub.add_parser("info", help="print the robot, duration, channels and metadata of a run log")
     i.add_argument("log")
     i.set_defaults(func=cmd_info)

@@ -326,13 +326,11 @@ def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "
 
 def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
     """Inverse of ``robot_file``: the Robot, and every parameter value by name."""
-    from .robot import Friction, Joint, Link
-
     lines = [ln for ln in text.splitlines() if ln.strip()]
     if not lines or lines[0] != "manip-robot 1":
         raise BuildError("not a manip robot file")
     n = int(lines[1].split()[1])
-    kinds = [ln.split()[2:4] for ln in lines[2 : 2 + n]]
+    kinds = [tuple(ln.split()[2:4]) for ln in lines[2 : 2 + n]]
     name, source = "robot", ""
     values: dict[str, float] = {}
     for ln in lines[2 + n :]:
@@ -341,6 +339,16 @@ def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
             continue
         key, val = ln.split()
         values[key] = float(val)
+    return robot_from_values(kinds, values, name, source), values
+
+
+def robot_from_values(
+    kinds: list[tuple[str, ...]], values: dict[str, float], name: str = "robot", source: str = ""
+) -> Robot:
+    """A Robot from the FMU's parameter values by name (kinds: (type, frame) per joint)."""
+    from .robot import Friction, Joint, Link
+
+    n = len(kinds)
 
     def vec(base: str, k: int) -> tuple[float, ...]:
         return tuple(values[f"{base}[{j + 1}]"] for j in range(k))
@@ -367,7 +375,7 @@ def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
         )  # type: ignore[arg-type]
         p = f"link[{i + 1}]"
         links.append(Link(mass=values[f"{p}.mass"], com=vec(f"{p}.com", 3), inertia=vec(f"{p}.inertia", 6)))  # type: ignore[arg-type]
-    robot = Robot(
+    return Robot(
         name=name,
         joints=tuple(joints),
         links=tuple(links),
@@ -379,7 +387,6 @@ def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
         q0=vec("q0", n),
         source=source,
     )
-    return robot, values
 
 
 def robot_of_fmu(path: Path) -> Robot:

@@ -22,6 +22,7 @@ leaves a readable prefix of whole chunks.
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -126,6 +127,10 @@ class RunLog:
         ):
             sid = self.w.register_schema(name, "jsonschema", JSON_SCHEMAS[name])
             ch[topic] = self.w.register_channel(topic, "json", sid)
+        sid = self.w.register_schema(
+            JointStates.DESCRIPTOR.full_name, "protobuf", build_file_descriptor_set(JointStates).SerializeToString()
+        )
+        ch["/recorded/joint_states"] = self.w.register_channel("/recorded/joint_states", "protobuf", sid)
         self.ch = ch
         self.seq = 0
         self.w.add_metadata("manip", metadata)
@@ -203,6 +208,17 @@ class RunLog:
         pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = x, y, z, w
         self.w.add_message(self.ch["/tool_pose"], t_ns, pose.SerializeToString(), t_ns, self.seq)
         self._file.flush()
+
+    def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
+        """A recorded joint state beside the simulated one (replay)."""
+        msg = JointStates()
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+        for name, a, b, c in zip(self.names, q, qd, effort, strict=True):
+            msg.joints.add(name=name, position=a, velocity=b, effort=c)
+        self.w.add_message(self.ch["/recorded/joint_states"], t_ns, msg.SerializeToString(), t_ns, self.seq)
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self.w.add_metadata(name, data)
 
     def event(self, t_ns: int, message: str, level: int = Log.INFO) -> None:
         sec, nsec = divmod(t_ns, 1_000_000_000)
@@ -290,7 +306,7 @@ def load(path: str | Path, allow_truncated: bool = False) -> Run:
                 elif isinstance(rec, Attachment):
                     run.attachments[rec.name] = bytes(rec.data)
             finished = True
-    except (McapError, EOFError, ValueError, OSError, KeyError) as e:
+    except (McapError, EOFError, ValueError, OSError, KeyError, struct.error) as e:
         if not allow_truncated:
             raise LogError(f"{path}: not a complete MCAP log ({type(e).__name__}: {e})") from None
         run.truncated = True

@@ -7,12 +7,14 @@ forward-kinematics call for the link frames.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import re
 import shlex
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -21,7 +23,7 @@ from tqdm import tqdm
 
 from . import __version__
 from .core import Dynamics, library_path
-from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_of_fmu
+from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
 from .fmu_runner import Runner
 from .mcap_log import RunLog
 from .profiles import parse as parse_profile
@@ -35,12 +37,14 @@ EVENT_TIME = re.compile(r"t = (\S+): (.*)")
 
 @dataclass
 class Result:
-    out: Path
+    out: Path | None
     steps: int
     wall: float
     events: int
     q: np.ndarray  # final state
     qd: np.ndarray
+    max_abs_qdd: float = 0.0
+    friction_loss: float = 0.0  # energy dissipated by friction, integral of tau_f . qd dt (trapezoid)
 
 
 def fmu_for(
@@ -61,27 +65,141 @@ def fmu_for(
     return path, robot
 
 
+@functools.lru_cache(maxsize=16)
+def _parameters(robot: Robot) -> tuple[tuple[tuple[str, ...], ...], dict[str, float]]:
+    """The robot's FMU parameters by name (cached: batch runs apply --set to the same robot)."""
+    _, values = parse_robot_file(robot_file(robot))
+    return tuple((j.type, j.frame) for j in robot.joints), values
+
+
 def apply_sets(robot: Robot, sets: dict[str, float]) -> Robot:
     """The robot as the FMU will see it after --set NAME=VALUE (for the harness's own model)."""
-    text = robot_file(robot)
-    _, values = parse_robot_file(text)
+    if not sets:
+        return robot
+    kinds, values = _parameters(robot)
     unknown = [k for k in sets if k not in values and k not in ("friction_model", "integrator", "max_step")]
     if unknown:
         raise ValueError(f"--set: {', '.join(unknown)} is not a parameter of {robot.name}")
-    lines = [
-        ln
-        for ln in text.splitlines()
-        if ln.split(" ")[0] not in sets or ln.startswith(("manip-robot", "n ", "joint ", "#"))
-    ]
-    lines += [f"{k} {float(v)!r}" for k, v in sets.items() if k in values]
-    new, _ = parse_robot_file("\n".join(lines) + "\n")
+    new = robot_from_values(list(kinds), {**values, **{k: float(v) for k, v in sets.items() if k in values}})
     return replace(
         new,
         name=robot.name,
         urdf=robot.urdf,
         source=robot.source,
-        joints=tuple(replace(j, name=o.name) for j, o in zip(new.joints, robot.joints, strict=True)),
+        joints=tuple(
+            replace(j, name=o.name, lower=o.lower, upper=o.upper) for j, o in zip(new.joints, robot.joints, strict=True)
+        ),
     )
+
+
+TauSource = Callable[[int, float, np.ndarray, np.ndarray], np.ndarray]
+
+
+class Session:
+    """One FMU instance, reused run after run (reset in between), as batch workers use it."""
+
+    def __init__(self, fmu: Path, robot: Robot) -> None:
+        self.fmu, self.robot = Path(fmu), robot
+        self.runner = Runner(self.fmu)
+        self.version = self.runner.version
+        n = self.n = self.runner.n
+        self.out_vrs = self.runner.vrs([
+            *(f"{b}[{i + 1}]" for b in ("q", "qd", "qdd", "tau_friction") for i in range(n)),
+            "p_tool[1]", "p_tool[2]", "p_tool[3]", *(f"quat_tool[{k}]" for k in range(1, 5)),
+            "kinetic_energy", "potential_energy",
+        ])  # fmt: skip
+        self.stuck_vrs = self.runner.vrs(f"stuck[{i + 1}]" for i in range(n))
+        self.used = False
+        self.sha256 = hashlib.sha256(self.fmu.read_bytes()).hexdigest()
+
+    def close(self) -> None:
+        self.runner.close()
+
+    def run(
+        self,
+        tau_source: TauSource,
+        steps: int,
+        step: float,
+        sets: dict[str, float | str],
+        dyn: Dynamics,
+        writer: RunLog | None = None,
+        tolerance: float | None = None,
+        quiet: bool = True,
+        on_step: Callable[[int, np.ndarray], None] | None = None,
+    ) -> Result:
+        """Initialize with ``sets`` and run ``steps`` steps; tau_source(k, t_k, q, qd) gives the torque held
+        over [t_k, t_k + h]. Logged: the state at every t_k with the torque applied from t_k (ZOH)."""
+        r, n = self.runner, self.n
+        if self.used:
+            r.reset()
+        self.used = True
+        t0 = time.perf_counter()
+        r.initialize(tolerance=tolerance, **sets)
+        vals = np.array(r.get_real(self.out_vrs))
+        n_log = len(r.log)
+        max_qdd, loss, prev_power = 0.0, 0.0, float(vals[3 * n : 4 * n] @ vals[n : 2 * n])
+        tau = np.zeros(n)
+        for k in tqdm(range(steps), disable=quiet or steps < 2000, unit="step", leave=False):
+            t = k * step
+            tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
+            if writer:
+                _log_step(writer, dyn, round(t * 1e9), vals, tau, r.fmu.getBoolean(self.stuck_vrs), n)
+            r.set_tau(tau)
+            r.step(step)
+            vals = np.array(r.get_real(self.out_vrs))
+            max_qdd = max(max_qdd, float(np.abs(vals[2 * n : 3 * n]).max()))
+            power = float(vals[3 * n : 4 * n] @ vals[n : 2 * n])
+            loss += 0.5 * step * (power + prev_power)
+            prev_power = power
+            if on_step:
+                on_step(k, vals)
+            if writer and len(r.log) > n_log:
+                for rec in r.log[n_log:]:
+                    m = EVENT_TIME.match(rec.message)
+                    if rec.category == "logEvents" and m:
+                        writer.event(round(float(m.group(1)) * 1e9), m.group(2))
+                n_log = len(r.log)
+            if not writer and len(r.log) > 10_000:  # keep memory bounded on long unlogged runs
+                del r.log[:-100]
+        if writer:
+            _log_step(writer, dyn, round(steps * step * 1e9), vals, tau, r.fmu.getBoolean(self.stuck_vrs), n)
+        return Result(
+            writer.path if writer else None,
+            steps,
+            time.perf_counter() - t0,
+            int(r.get("friction_events")),
+            vals[:n].copy(),
+            vals[n : 2 * n].copy(),
+            max_qdd,
+            loss,
+        )
+
+
+def run_metadata(
+    robot: Robot,
+    session: Session,
+    sets: dict,
+    step: float,
+    stop_time: float,
+    profile: str,
+    tolerance: float | None,
+    argv: list[str] | None,
+) -> dict[str, str]:
+    return {
+        "robot": robot.name, "n": str(robot.n), "joint_names": json.dumps(robot.joint_names), "source": robot.source,
+        "parameters": json.dumps(sets), "fmu": session.fmu.name, "fmu_sha256": session.sha256,
+        "fmi_version": f"{session.version}.0", "tolerance": str(tolerance if tolerance is not None else 1e-6),
+        "step": repr(step), "stop_time": repr(stop_time), "input": profile, "harness_version": __version__,
+        "command": shlex.join(argv if argv is not None else sys.argv),
+    }  # fmt: skip
+
+
+def open_log(out: str | Path, robot: Robot, meta: dict[str, str]) -> RunLog:
+    root = "world"
+    link_frames = [j.name or f"link{i + 1}" for i, j in enumerate(robot.joints)]
+    if robot.urdf:
+        root, link_frames = _urdf_frames(robot)
+    return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf)
 
 
 def simulate(
@@ -100,81 +218,22 @@ def simulate(
 ) -> Result:
     sets = dict(sets or {})
     fmu, robot = fmu_for(spec, version)
-    numeric = {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")}
-    model_robot = apply_sets(robot, numeric)
+    model_robot = apply_sets(robot, {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")})
     dyn = Dynamics(model_robot)
     q0 = np.array(model_robot.q0) if model_robot.q0 else np.zeros(robot.n)
     tau_of = parse_profile(profile, dyn, q0, stop_time)
-    runner = Runner(fmu)
-    n = runner.n
-    names = robot.joint_names
-    out_vrs = runner.vrs(
-        [
-            *(f"{b}[{i + 1}]" for b in ("q", "qd", "qdd", "tau_friction") for i in range(n)),
-            "p_tool[1]",
-            "p_tool[2]",
-            "p_tool[3]",
-            *(f"quat_tool[{k}]" for k in range(1, 5)),
-            "kinetic_energy",
-            "potential_energy",
-        ]
-    )
-    stuck_vrs = runner.vrs(f"stuck[{i + 1}]" for i in range(n))
-    steps = round(stop_time / step)
+    session = Session(fmu, robot)
     writer = None
-    if log:
-        meta = {
-            "robot": robot.name,
-            "n": str(n),
-            "joint_names": json.dumps(names),
-            "source": robot.source,
-            "parameters": json.dumps(sets),
-            "fmu": fmu.name,
-            "fmu_sha256": hashlib.sha256(fmu.read_bytes()).hexdigest(),
-            "fmi_version": f"{version}.0",
-            "tolerance": str(tolerance if tolerance is not None else 1e-6),
-            "step": repr(step),
-            "stop_time": repr(stop_time),
-            "input": profile,
-            "harness_version": __version__,
-            "command": shlex.join(argv if argv is not None else sys.argv),
-        }
-        root = "world"
-        link_frames = [j.name or f"link{i + 1}" for i, j in enumerate(robot.joints)]
-        if robot.urdf:
-            root, link_frames = _urdf_frames(robot)
-        writer = RunLog(out, names, link_frames, root, meta, urdf=robot.urdf)
-    t0 = time.perf_counter()
     try:
-        runner.initialize(tolerance=tolerance, **sets)
-        vals = np.array(runner.get_real(out_vrs))
-        stuck = runner.fmu.getBoolean(stuck_vrs)
-        tau = tau_of(0.0, vals[:n], vals[n : 2 * n])
-        if writer:
-            _log_step(writer, dyn, 0, vals, tau, stuck, n)
-        n_log = 0
-        for k in tqdm(range(steps), disable=quiet or steps < 2000, unit="step", desc=robot.name, leave=False):
-            t = k * step
-            tau = tau_of(t, vals[:n], vals[n : 2 * n])
-            runner.set_tau(tau)
-            runner.step(step)
-            vals = np.array(runner.get_real(out_vrs))
-            if writer:
-                stuck = runner.fmu.getBoolean(stuck_vrs)
-                _log_step(writer, dyn, round((k + 1) * step * 1e9), vals, tau, stuck, n)
-                if len(runner.log) > n_log:
-                    for rec in runner.log[n_log:]:
-                        m = EVENT_TIME.match(rec.message)
-                        if rec.category == "logEvents" and m:
-                            writer.event(round(float(m.group(1)) * 1e9), m.group(2))
-                    n_log = len(runner.log)
-        wall = time.perf_counter() - t0
-        events = int(runner.get("friction_events"))
+        if log:
+            writer = open_log(out, robot, run_metadata(robot, session, sets, step, stop_time, profile, tolerance, argv))
+        result = session.run(
+            lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, dyn, writer, tolerance, quiet
+        )
     finally:
         if writer:
             writer.close()
-        runner.close()
-    result = Result(Path(out), steps, wall, events, vals[:n].copy(), vals[n : 2 * n].copy())
+        session.close()
     if plot and log:
         from .plot import plot_run
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import zipfile
 
@@ -58,6 +59,7 @@ joint:
         load_dh_table(bad)
 
 
+@pytest.mark.skipif("libasan" in os.environ.get("LD_PRELOAD", ""), reason="the sanitizer build links its runtimes")
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmu_binary_needs_only_system_libraries(fmus, version, tmp_path):
     """SUNDIALS is linked in: the .so inside the FMU needs only libc and libm."""

@@ -1,0 +1,164 @@
+"""Batch simulation on Dask: a LocalCluster and real scheduler/worker processes give the same
+final states as serial runs, bitwise; failures stay in their run; resume skips finished runs."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from harness.batch import load_spec, run_batch
+
+SPEC = """
+robot = "rr"
+stop_time = 0.2
+step = 0.001
+log = {log}
+inputs = ["sine:2:1", "constant:1,-0.5"]
+[set]
+friction_model = "stick_slip"
+"joint[1].static" = 3.0
+"joint[2].static" = 3.0
+[grid]
+"joint[1].coulomb" = [0.0, 1.0, 2.0, 2.5, 3.0]
+[monte_carlo]
+runs = 5
+seed = 11
+[monte_carlo.params]
+"link[2].mass" = {{ dist = "uniform", low = 0.5, high = 2.0 }}
+"joint[2].viscous" = {{ dist = "normal", mean = 0.2, std = 0.05 }}
+"""
+
+
+def write_spec(tmp_path: Path, log: bool = False, extra: str = "") -> Path:
+    p = tmp_path / "spec.toml"
+    p.write_text(SPEC.format(log=str(log).lower()) + extra)
+    return p
+
+
+def final_states(df: pd.DataFrame) -> np.ndarray:
+    cols = [c for c in df.columns if c.startswith(("q_final", "qd_final"))]
+    return df.sort_values("run")[cols].to_numpy()
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory):
+    d = tmp_path_factory.mktemp("serial")
+    spec = write_spec(d)
+    return spec, run_batch(spec, d / "out", workers=0, quiet=True)
+
+
+def test_spec_expands_grid_monte_carlo_and_inputs(serial):
+    spec, df = serial
+    runs = load_spec(spec).runs
+    assert len(runs) == 5 * 5 * 2 == len(df) and len({r.id for r in runs}) == 50
+    assert (df["status"] == "ok").all()
+    masses = df["param:link[2].mass"].to_numpy()
+    assert masses.min() >= 0.5 and masses.max() <= 2.0 and len(set(masses)) == 5  # seeded: 5 distinct samples
+
+
+def test_local_cluster_of_two_workers_equals_serial_bitwise(serial, tmp_path):
+    spec, df = serial
+    dist = run_batch(spec, tmp_path / "out", workers=2, quiet=True)
+    np.testing.assert_array_equal(final_states(dist), final_states(df))
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_real_scheduler_and_worker_processes_give_the_same_results(serial, tmp_path):
+    spec, df = serial
+    port = _free_port()
+    dask = str(Path(sys.executable).parent / "dask")
+    sched = subprocess.Popen(
+        [dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [dask, "worker", f"tcp://127.0.0.1:{port}", "--nworkers", "2", "--nthreads", "1", "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        from dask.distributed import Client
+
+        deadline = time.time() + 60
+        while True:
+            try:
+                with Client(f"tcp://127.0.0.1:{port}", timeout=5) as c:
+                    if len(c.scheduler_info()["workers"]) >= 2:
+                        break
+            except OSError:
+                pass
+            assert time.time() < deadline, "the Dask worker processes did not come up"
+            time.sleep(0.5)
+        dist = run_batch(spec, tmp_path / "out", scheduler=f"tcp://127.0.0.1:{port}", quiet=True)
+        np.testing.assert_array_equal(final_states(dist), final_states(df))
+    finally:
+        for p in (worker, sched):
+            p.terminate()
+            p.wait(timeout=30)
+
+
+def test_a_bad_value_fails_only_its_run(tmp_path):
+    spec = write_spec(tmp_path)
+    text = spec.read_text().replace(
+        '"joint[1].coulomb" = [0.0, 1.0, 2.0, 2.5, 3.0]',
+        '"joint[1].coulomb" = [0.0, 1.0]\n"payload_mass" = [0.5, -2.0]',
+    )
+    spec.write_text(text)
+    df = run_batch(spec, tmp_path / "out", workers=0, quiet=True)
+    bad = df[df["param:payload_mass"] < 0]
+    assert len(bad) == 20 and (bad["status"] == "error").all()
+    assert bad["error"].str.contains(r"payload_mass = -2: must be finite and >= 0").all()
+    assert (df[df["param:payload_mass"] > 0]["status"] == "ok").all()
+
+
+def test_resume_skips_finished_runs_and_logs_are_written(tmp_path):
+    spec = write_spec(tmp_path, log=True)
+    text = spec.read_text().replace("runs = 5", "runs = 1")
+    spec.write_text(text)
+    out = tmp_path / "out"
+    first = run_batch(spec, out, workers=0, quiet=True)
+    assert len(list((out / "runs").glob("*.mcap"))) == len(first) == 10
+    stamps = {p.name: p.stat().st_mtime_ns for p in (out / "results").glob("*.json")}
+    victims = sorted(stamps)[:3]
+    for v in victims:
+        (out / "results" / v).unlink()
+    again = run_batch(spec, out, workers=0, quiet=True)
+    assert len(again) == 10
+    after = {p.name: p.stat().st_mtime_ns for p in (out / "results").glob("*.json")}
+    assert sorted(k for k in after if after[k] != stamps.get(k)) == victims  # only the missing runs ran again
+    np.testing.assert_array_equal(final_states(again), final_states(first))
+
+
+def test_ctrl_c_leaves_a_consistent_summary(tmp_path):
+    spec = write_spec(tmp_path)
+    spec.write_text(spec.read_text().replace("stop_time = 0.2", "stop_time = 2.0"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "harness.cli", "batch", str(spec), "--out", str(out), "--workers", "0", "--quiet"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list((out / "results").glob("*.json"))) < 3:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGINT)
+    proc.wait(timeout=60)
+    assert proc.returncode != 0
+    df = pd.read_parquet(out / "summary.parquet")
+    assert 3 <= len(df) < 50 and len(df) == len(list((out / "results").glob("*.json")))
+    assert (df["status"] == "ok").all()
