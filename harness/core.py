@@ -103,6 +103,7 @@ def _load() -> C.CDLL:
         "manip_jacobian": (C.c_int, [M, P, C.c_int, P]),
         "manip_jacobian_dot_qd": (C.c_int, [M, P, P, C.c_int, P]),
         "manip_tool_pose": (C.c_int, [M, P, P, P]),
+        "manip_link_poses": (C.c_int, [M, P, P]),
         "manip_rnea": (C.c_int, [M, P, P, P, C.c_double, P]),
         "manip_gravity": (C.c_int, [M, P, P]),
         "manip_coriolis": (C.c_int, [M, P, P, P]),
@@ -215,6 +216,26 @@ class Dynamics:
         p, quat = np.zeros(3), np.zeros(4)
         self._check(self._lib.manip_tool_pose(self._m, _ptr(qv), _ptr(p), _ptr(quat)))
         return p, quat
+
+    def link_poses(self, q: ArrayLike) -> Array:
+        """Poses of link frames 1..n and of the tool, (n + 1) x 7: x y z qw qx qy qz."""
+        qv = _vec(q, self.n, "q")
+        out = np.zeros((self.n + 1, 7))
+        self._check(self._lib.manip_link_poses(self._m, _ptr(qv), _ptr(out)))
+        return out
+
+    def link_poses_many(self, Q: ArrayLike) -> Array:
+        """link_poses for every row of Q: (rows, n + 1, 7)."""
+        Qa = np.ascontiguousarray(Q, dtype=np.float64)
+        rows = Qa.shape[0]
+        out = np.zeros((rows, self.n + 1, 7))
+        fn, m = self._lib.manip_link_poses, self._m
+        P = C.POINTER(C.c_double)
+        qa, oa = Qa.ctypes.data, out.ctypes.data
+        step_q, step_o = 8 * self.n, 8 * 7 * (self.n + 1)
+        for k in range(rows):
+            self._check(fn(m, C.cast(qa + k * step_q, P), C.cast(oa + k * step_o, P)))
+        return out
 
     # ---- dynamics --------------------------------------------------------
     def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity_scale: float = 1.0) -> Array:

@@ -13,6 +13,7 @@ from collections.abc import Iterable, Sequence
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -83,6 +84,7 @@ class Runner:
             self.fmu.instantiate(loggingOn=self.logging, logMessage=self._log3)
         self.time = 0.0
         self.vr_tau = self.vrs(f"tau[{i + 1}]" for i in range(self.n))
+        self._stuck_buf: Any = None
 
     # ---- logging ------------------------------------------------------------
     def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
@@ -148,6 +150,20 @@ class Runner:
     def vector(self, base: str, count: int | None = None) -> np.ndarray:
         k = self.n if count is None else count
         return np.array(self.get_real(self.vrs(f"{base}[{i + 1}]" for i in range(k))))
+
+    def stuck_flags(self) -> Any:
+        """The stuck[i] outputs as a ctypes array (no allocation: the per-step logging path)."""
+        if self._stuck_buf is None:
+            import ctypes
+
+            kind = ctypes.c_int if self.version == 2 else ctypes.c_bool
+            self._stuck_vr = (ctypes.c_uint * self.n)(*self.vrs(f"stuck[{i + 1}]" for i in range(self.n)))
+            self._stuck_buf = (kind * self.n)()
+        if self.version == 2:
+            self.fmu.fmi2GetBoolean(self.fmu.component, self._stuck_vr, self.n, self._stuck_buf)
+        else:
+            self.fmu.fmi3GetBoolean(self.fmu.component, self._stuck_vr, self.n, self._stuck_buf, self.n)
+        return self._stuck_buf
 
     def stuck(self) -> np.ndarray:
         return np.array(self.fmu.getBoolean(self.vrs(f"stuck[{i + 1}]" for i in range(self.n))), dtype=bool)

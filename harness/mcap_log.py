@@ -13,23 +13,26 @@ Channels (log time = simulation time in ns):
 | /friction_events | foxglove.Log | protobuf |
 | /robot_description | std_msgs/String (the URDF, once) | json |
 
-plus the URDF as an attachment and a ``manip`` metadata record. Chunks are zstd
-compressed and reach the file as they fill (the file is flushed after every step,
-which costs a system call only when a chunk was written), so a run killed half-way
-leaves a readable prefix of whole chunks.
+plus the URDF as an attachment and a ``manip`` metadata record. Written with
+foxglove-sdk's MCAP writer, read with the mcap package. Chunks are zstd compressed
+and reach the file as they fill (and the writer is flushed every FLUSH_EVERY steps),
+so a run killed half-way leaves a readable prefix.
 """
 
 from __future__ import annotations
 
 import json
 import struct
-from collections.abc import Sequence
+import zlib
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
+import foxglove
 import numpy as np
 import pandas as pd
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.Log_pb2 import Log
@@ -37,10 +40,12 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
-from mcap.writer import CompressionType, Writer
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from .pb_template import Template
+
 CHUNK_SIZE = 256 * 1024
+FLUSH_EVERY = 1000  # communication points between explicit flushes of the writer (~0.4 ms each)
 
 
 def _json_schema(title: str, props: dict[str, Any]) -> bytes:
@@ -66,28 +71,6 @@ class LogError(ValueError):
     """A log that cannot be read: missing, truncated, corrupted, or not one of ours."""
 
 
-def _stamp(t_ns: int) -> dict[str, int]:
-    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
-
-
-def _rot_to_quat(R: np.ndarray) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of a rotation matrix (Shepperd)."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(1.0 + tr)
-        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
-    return float(x), float(y), float(z), float(w)
-
-
 class RunLog:
     """Writer for one run. Call ``step`` once per communication point, ``event`` for friction events."""
 
@@ -99,115 +82,161 @@ class RunLog:
         root_frame: str,
         metadata: dict[str, str],
         urdf: str = "",
+        dyn: Any = None,
     ) -> None:
         self.path = Path(path)
+        self.dyn = dyn  # harness.core.Dynamics: the link frames of log_state
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: IO[bytes] = open(self.path, "wb")
-        self.w = Writer(self._file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
-        self.w.start(profile="", library="manip-dynamics harness")
+        # foxglove-sdk's MCAP writer (Rust): about 1 us per message, where the pure-Python writer takes 4-8
+        self._ctx = foxglove.Context()
+        self.w = foxglove.open_mcap(
+            self.path,
+            allow_overwrite=True,
+            context=self._ctx,
+            # compression in the writer thread: no third busy thread beside the simulation and the writer
+            writer_options=MCAPWriteOptions(
+                compression=MCAPCompression.Zstd, chunk_size=CHUNK_SIZE, profile="", compression_threads=0
+            ),
+        )
         self.names = list(joint_names)
         self.frames = list(link_frames)
         self.root = root_frame
-        ch = {}
+        ch: dict[str, foxglove.Channel] = {}
+        proto = {
+            cls: foxglove.Schema(
+                name=cls.DESCRIPTOR.full_name,
+                encoding="protobuf",
+                data=build_file_descriptor_set(cls).SerializeToString(),
+            )
+            for cls in (JointStates, FrameTransforms, PoseInFrame, Log)
+        }
         for topic, cls in (
             ("/joint_states", JointStates),
             ("/tf", FrameTransforms),
             ("/tool_pose", PoseInFrame),
             ("/friction_events", Log),
+            ("/recorded/joint_states", JointStates),
         ):
-            sid = self.w.register_schema(
-                cls.DESCRIPTOR.full_name, "protobuf", build_file_descriptor_set(cls).SerializeToString()
-            )
-            ch[topic] = self.w.register_channel(topic, "protobuf", sid)
+            ch[topic] = foxglove.Channel(topic, schema=proto[cls], message_encoding="protobuf", context=self._ctx)
         for topic, name in (
             ("/joint_friction", "manip.JointFriction"),
             ("/energy", "manip.Energy"),
             ("/input/tau", "manip.JointTorques"),
             ("/robot_description", "std_msgs/String"),
         ):
-            sid = self.w.register_schema(name, "jsonschema", JSON_SCHEMAS[name])
-            ch[topic] = self.w.register_channel(topic, "json", sid)
-        sid = self.w.register_schema(
-            JointStates.DESCRIPTOR.full_name, "protobuf", build_file_descriptor_set(JointStates).SerializeToString()
-        )
-        ch["/recorded/joint_states"] = self.w.register_channel("/recorded/joint_states", "protobuf", sid)
+            schema = foxglove.Schema(name=name, encoding="jsonschema", data=JSON_SCHEMAS[name])
+            ch[topic] = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self._ctx)
         self.ch = ch
         self.seq = 0
-        self.w.add_metadata("manip", metadata)
+        self._closed = False
+        self.w.write_metadata("manip", metadata)
         if urdf:
-            self.w.add_attachment(0, 0, "robot.urdf", "application/xml", urdf.encode())
+            self.w.attach(
+                log_time=0, create_time=0, name="robot.urdf", media_type="application/xml", data=urdf.encode()
+            )
             self._json("/robot_description", 0, {"data": urdf})
-        # messages reused from step to step
-        self._js = JointStates()
-        for name in self.names:
-            self._js.joints.add(name=name)
-        self._tf = FrameTransforms()
-        for child in [*self.frames, "tool"]:
-            self._tf.transforms.add(parent_frame_id=self.root, child_frame_id=child)
-        self._pose = PoseInFrame(frame_id=self.root)
+        self._names_json = json.dumps(self.names)
+        self._templates()
+
+    def _templates(self) -> None:
+        """Byte templates of the per-step protobuf messages (see pb_template). Block columns:
+        0 t_ns | 1.. the FMU outputs q qd qdd tau_f p_tool quat_tool(w x y z) kinetic potential | tau |
+        stuck | link poses (x y z qw qx qy qz per frame, the tool last)."""
+        n = len(self.names)
+        w = 4 * n + 9
+        self._width = 1 + w + 2 * n
+        P = self._width  # first pose column
+
+        def joint_states(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = JointStates()
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            for k, name in enumerate(self.names):
+                m.joints.add(
+                    name=name,
+                    position=dbl(1 + k),
+                    velocity=dbl(1 + n + k),
+                    acceleration=dbl(1 + 2 * n + k),
+                    effort=dbl(1 + w + k),
+                )
+            return m.SerializeToString()
+
+        def transforms(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = FrameTransforms()
+            for f, child in enumerate([*self.frames, "tool"]):
+                tr = m.transforms.add(parent_frame_id=self.root, child_frame_id=child)
+                tr.timestamp.seconds, tr.timestamp.nanos = stamp(0, 1)
+                c = P + 7 * f
+                tr.translation.x, tr.translation.y, tr.translation.z = dbl(c), dbl(c + 1), dbl(c + 2)
+                tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w = (
+                    dbl(c + 4),
+                    dbl(c + 5),
+                    dbl(c + 6),
+                    dbl(c + 3),
+                )
+            return m.SerializeToString()
+
+        def tool_pose(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = PoseInFrame(frame_id=self.root)
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            c = 1 + 4 * n
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = dbl(c), dbl(c + 1), dbl(c + 2)
+            o = m.pose.orientation
+            o.w, o.x, o.y, o.z = dbl(c + 3), dbl(c + 4), dbl(c + 5), dbl(c + 6)
+            return m.SerializeToString()
+
+        self._tpl = {
+            "/joint_states": Template(joint_states),
+            "/tf": Template(transforms),
+            "/tool_pose": Template(tool_pose),
+        }
 
     def _json(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
-        self.w.add_message(self.ch[topic], t_ns, json.dumps(msg).encode(), t_ns, self.seq)
+        self.ch[topic].log(json.dumps(msg).encode(), log_time=t_ns)
 
-    def step(
-        self,
-        t_ns: int,
-        q: Sequence[float],
-        qd: Sequence[float],
-        qdd: Sequence[float],
-        tau: Sequence[float],
-        tau_f: Sequence[float],
-        stuck: Sequence[bool],
-        p_tool: Sequence[float],
-        quat_tool: Sequence[float],
-        kinetic: float,
-        potential: float,
-        T_links: np.ndarray,
-        T_tool: np.ndarray,
-    ) -> None:
-        sec, nsec = divmod(t_ns, 1_000_000_000)
-        self.seq += 1
-        js = self._js
-        js.timestamp.seconds, js.timestamp.nanos = sec, nsec
-        for j, a, b, c, d in zip(js.joints, q, qd, qdd, tau, strict=True):
-            j.position, j.velocity, j.acceleration, j.effort = a, b, c, d
-        self.w.add_message(self.ch["/joint_states"], t_ns, js.SerializeToString(), t_ns, self.seq)
-        stamp = {"sec": sec, "nsec": nsec}
-        self._json(
-            "/joint_friction",
-            t_ns,
-            {
-                "timestamp": stamp,
-                "name": self.names,
-                "tau_friction": list(map(float, tau_f)),
-                "stuck": list(map(bool, stuck)),
-            },
-        )
-        self._json("/input/tau", t_ns, {"timestamp": stamp, "name": self.names, "tau": list(map(float, tau))})
-        self._json(
-            "/energy",
-            t_ns,
-            {
-                "timestamp": stamp,
-                "kinetic": float(kinetic),
-                "potential": float(potential),
-                "total": float(kinetic + potential),
-            },
-        )
-        tf = self._tf
-        for k, T in enumerate([*T_links, T_tool]):
-            tr = tf.transforms[k]
-            tr.timestamp.seconds, tr.timestamp.nanos = sec, nsec
-            tr.translation.x, tr.translation.y, tr.translation.z = float(T[0, 3]), float(T[1, 3]), float(T[2, 3])
-            tr.rotation.x, tr.rotation.y, tr.rotation.z, tr.rotation.w = _rot_to_quat(T)
-        self.w.add_message(self.ch["/tf"], t_ns, tf.SerializeToString(), t_ns, self.seq)
-        pose = self._pose
-        pose.timestamp.seconds, pose.timestamp.nanos = sec, nsec
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = p_tool
-        w, x, y, z = quat_tool
-        pose.pose.orientation.x, pose.pose.orientation.y, pose.pose.orientation.z, pose.pose.orientation.w = x, y, z, w
-        self.w.add_message(self.ch["/tool_pose"], t_ns, pose.SerializeToString(), t_ns, self.seq)
-        self._file.flush()
+    def log_state(self, t_ns: int, vals: Sequence[float], tau: Sequence[float], stuck: Sequence[bool]) -> None:
+        """One communication point: the FMU's output vector (q, qd, qdd, tau_f, p_tool, quat_tool,
+        kinetic, potential), the torque applied from t on and the stuck flags."""
+        n = len(self.names)
+        row = np.empty((1, self._width))
+        row[0, 0] = t_ns
+        row[0, 1 : 4 * n + 10] = vals
+        row[0, 4 * n + 10 : 5 * n + 10] = tau
+        row[0, 5 * n + 10 :] = stuck
+        self.log_block(row)
+
+    def log_block(self, block: np.ndarray) -> None:
+        """Many communication points (rows laid out as in _templates, without the poses)."""
+        n = len(self.names)
+        rows = block.shape[0]
+        poses = self.dyn.link_poses_many(block[:, 1 : 1 + n])
+        full = np.concatenate([block, poses.reshape(rows, -1)], axis=1)
+        t_ns = block[:, 0].astype(np.int64)
+        ints = np.stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000], axis=1)
+        msgs = {topic: tpl.fill(full, ints) for topic, tpl in self._tpl.items()}
+        js, tf, tp = (self.ch[k].log for k in ("/joint_states", "/tf", "/tool_pose"))
+        fr, tq, en = (self.ch[k].log for k in ("/joint_friction", "/input/tau", "/energy"))
+        names = self._names_json
+        lists = block.tolist()
+        for k in range(rows):
+            t = int(t_ns[k])
+            sec, nsec = divmod(t, 1_000_000_000)
+            v = lists[k]
+            js(msgs["/joint_states"][k].tobytes(), log_time=t)
+            stamp = f'{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},'
+            tau_f = ",".join(map(repr, v[1 + 3 * n : 1 + 4 * n]))
+            stuck = ",".join("true" if x else "false" for x in v[5 * n + 10 :])
+            fr(f'{stamp}"name":{names},"tau_friction":[{tau_f}],"stuck":[{stuck}]}}'.encode(), log_time=t)
+            tq(
+                f'{stamp}"name":{names},"tau":[{",".join(map(repr, v[4 * n + 10 : 5 * n + 10]))}]}}'.encode(),
+                log_time=t,
+            )
+            ke, pe = v[4 * n + 8], v[4 * n + 9]
+            en(f'{stamp}"kinetic":{ke!r},"potential":{pe!r},"total":{ke + pe!r}}}'.encode(), log_time=t)
+            tf(msgs["/tf"][k].tobytes(), log_time=t)
+            tp(msgs["/tool_pose"][k].tobytes(), log_time=t)
+        self.seq += rows
+        if self.seq // FLUSH_EVERY != (self.seq - rows) // FLUSH_EVERY:
+            self.w.flush()
 
     def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
         """A recorded joint state beside the simulated one (replay)."""
@@ -215,22 +244,22 @@ class RunLog:
         msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         for name, a, b, c in zip(self.names, q, qd, effort, strict=True):
             msg.joints.add(name=name, position=a, velocity=b, effort=c)
-        self.w.add_message(self.ch["/recorded/joint_states"], t_ns, msg.SerializeToString(), t_ns, self.seq)
+        self.ch["/recorded/joint_states"].log(msg.SerializeToString(), log_time=t_ns)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
-        self.w.add_metadata(name, data)
+        self.w.write_metadata(name, data)
 
     def event(self, t_ns: int, message: str, level: int = Log.INFO) -> None:
         sec, nsec = divmod(t_ns, 1_000_000_000)
         msg = Log(level=level, message=message, name="friction")
         msg.timestamp.seconds, msg.timestamp.nanos = sec, nsec
-        self.w.add_message(self.ch["/friction_events"], t_ns, msg.SerializeToString(), t_ns, self.seq)
+        self.ch["/friction_events"].log(msg.SerializeToString(), log_time=t_ns)
 
     def close(self) -> None:
-        if self._file.closed:
+        if self._closed:
             return
-        self.w.finish()
-        self._file.close()
+        self._closed = True
+        self.w.close()
 
     def __enter__(self) -> RunLog:
         return self
@@ -281,6 +310,27 @@ def _rows(records: list[tuple[float, dict[str, Any]]]) -> pd.DataFrame:
     return pd.DataFrame([r for _, r in records], index=pd.Index([t for t, _ in records], name="t"))
 
 
+MAGIC = b"\x89MCAP0\r\n"
+
+
+def verify_sections(data: bytes) -> None:
+    """The CRCs the record stream does not check: the data section (DataEnd) and the summary (Footer)."""
+    if len(data) < 2 * len(MAGIC) + 29 or data[-8:] != MAGIC:
+        raise LogError("the file does not end with the MCAP magic (truncated?)")
+    foot = len(data) - 8 - 29
+    if data[foot] != 0x02:
+        raise LogError("no Footer record before the closing magic")
+    summary_start, _, summary_crc = struct.unpack_from("<QQI", data, foot + 9)
+    if summary_crc and zlib.crc32(data[summary_start : foot + 9 + 16]) != summary_crc:
+        raise LogError("the summary section fails its CRC")
+    end = summary_start - 13 if summary_start else foot - 13
+    if data[end] != 0x0F:
+        raise LogError("no DataEnd record where the footer says the data section ends")
+    (data_crc,) = struct.unpack_from("<I", data, end + 9)
+    if data_crc and zlib.crc32(data[:end]) != data_crc:
+        raise LogError("the data section fails its CRC (corrupted)")
+
+
 def load(path: str | Path, allow_truncated: bool = False) -> Run:
     """Read a run log (CRCs validated). A truncated or corrupted file raises LogError unless
     ``allow_truncated``, in which case the readable prefix is returned with ``truncated = True``."""
@@ -288,6 +338,11 @@ def load(path: str | Path, allow_truncated: bool = False) -> Run:
     if not path.exists():
         raise LogError(f"{path}: no such file")
     run = Run(path)
+    if not allow_truncated:
+        try:
+            verify_sections(path.read_bytes())
+        except LogError as e:
+            raise LogError(f"{path}: not a complete MCAP log ({e})") from None
     schemas: dict[int, Schema] = {}
     chans: dict[int, Channel] = {}
     rows: dict[str, list[tuple[float, dict[str, Any]]]] = {}
@@ -397,3 +452,107 @@ def info(path: str | Path) -> str:
     lines.append("  metadata:")
     lines += [f"    {k}: {v if len(v) < 200 else v[:200] + '...'}" for k, v in meta.items()]
     return "\n".join(lines)
+
+
+# ---- writing from a second process ------------------------------------------------
+
+BLOCK = 250  # communication points per block sent to the writer process
+
+
+def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog]) -> None:
+    """The writer process: open the log, then turn blocks of raw numbers into messages until told
+    to close, or until the simulation process disappears (the log is then still finished)."""
+    try:
+        log = make()
+    except Exception as e:
+        ready.send(f"{type(e).__name__}: {e}")
+        return
+    ready.send("")
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                break
+            kind = msg[0]
+            if kind == "block":
+                log.log_block(msg[1])
+            elif kind == "event":
+                log.event(msg[1], msg[2])
+            elif kind == "recorded":
+                log.recorded(*msg[1:])
+            elif kind == "metadata":
+                log.metadata(msg[1], msg[2])
+            elif kind == "close":
+                break
+    finally:
+        log.close()
+
+
+class BackgroundLog:
+    """A RunLog written by a forked process: the simulation loop only copies each step's numbers
+    into a block (a few microseconds), and the writer process serializes and writes them on the
+    other core. Events keep their order with the states (the block is sent first)."""
+
+    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
+        import multiprocessing as mp
+
+        self.path = Path(path)
+        self.n = n
+        # fork before anything opens the writer: the child builds the RunLog (and its Rust writer) itself
+        ctx = mp.get_context("fork")
+        recv, self._conn = ctx.Pipe(duplex=False)
+        ready_recv, ready_send = ctx.Pipe(duplex=False)
+        self._proc: Any = ctx.Process(target=_writer_main, args=(recv, ready_send, make), daemon=True)
+        self._proc.start()
+        recv.close()
+        ready_send.close()
+        err = ready_recv.recv()
+        ready_recv.close()
+        if err:
+            self._proc.join()
+            self._proc = None
+            raise LogError(f"{self.path}: cannot open the log: {err}")
+        self._buf = np.empty((BLOCK, 1 + (4 * n + 9) + 2 * n))
+        self._k = 0
+
+    def log_state(self, t_ns: int, vals: Sequence[float], tau: Sequence[float], stuck: Sequence[bool]) -> None:
+        n, row = self.n, self._buf[self._k]
+        w = 4 * n + 9  # the FMU output vector: q, qd, qdd, tau_f, p_tool, quat_tool, kinetic, potential
+        row[0] = t_ns
+        row[1 : 1 + w] = vals
+        row[1 + w : 1 + w + n] = tau
+        row[1 + w + n :] = stuck
+        self._k += 1
+        if self._k == BLOCK:
+            self._send_block()
+
+    def _send_block(self) -> None:
+        if self._k:
+            self._conn.send(("block", self._buf[: self._k].copy()))
+            self._k = 0
+
+    def event(self, t_ns: int, message: str) -> None:
+        self._send_block()
+        self._conn.send(("event", t_ns, message))
+
+    def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
+        self._send_block()
+        self._conn.send(("recorded", t_ns, list(q), list(qd), list(effort)))
+
+    def metadata(self, name: str, data: dict[str, str]) -> None:
+        self._send_block()
+        self._conn.send(("metadata", name, data))
+
+    def close(self) -> None:
+        if self._proc is None:
+            return
+        try:
+            self._send_block()
+            self._conn.send(("close",))
+        finally:
+            self._conn.close()
+            self._proc.join()
+            code, self._proc = self._proc.exitcode, None
+        if code != 0:
+            raise LogError(f"{self.path}: the log writer process failed (exit code {code})")

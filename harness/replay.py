@@ -21,7 +21,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from .core import Dynamics
-from .mcap_log import LogError
+from .mcap_log import LogError, verify_sections
 from .robot import Robot
 from .simulate import Session, apply_sets, fmu_for, open_log, run_metadata
 
@@ -65,6 +65,13 @@ def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False
     states: list[tuple[int, list[float], list[float], list[float] | None]] = []
     ros_topic: str | None = None
     decode_ros = None
+    if not allow_truncated:
+        try:
+            verify_sections(path.read_bytes())
+        except LogError as e:
+            raise ReplayError(
+                f"{path}: not a complete MCAP log ({e}); --allow-truncated replays the readable prefix"
+            ) from None
     try:
         with open(path, "rb") as f:
             for rec in StreamReader(f, validate_crcs=True).records:
@@ -192,7 +199,7 @@ def replay(
     meta = run_metadata(
         robot, session, sets, step, steps * step, f"replay of {Path(log).name} ({interpolate})", None, argv
     )
-    writer = open_log(out, robot, meta)
+    writer = open_log(out, robot, meta, dyn)
     q_rep: list[np.ndarray] = []
     try:
         for k in range(len(rec.state_t_ns)):

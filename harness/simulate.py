@@ -25,12 +25,13 @@ from . import __version__
 from .core import Dynamics, library_path
 from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
 from .fmu_runner import Runner
-from .mcap_log import RunLog
+from .mcap_log import BackgroundLog, RunLog
 from .profiles import parse as parse_profile
 from .robot import Robot
 from .robots import resolve
 
 DEFAULT_ROBOT = "rr"
+BACKGROUND_STEPS = 5000  # runs at least this long write their log from a second process
 CACHE = Path.home() / ".cache" / "manip" / "fmus"
 EVENT_TIME = re.compile(r"t = (\S+): (.*)")
 
@@ -122,7 +123,7 @@ class Session:
         step: float,
         sets: dict[str, float | str],
         dyn: Dynamics,
-        writer: RunLog | None = None,
+        writer: RunLog | BackgroundLog | None = None,
         tolerance: float | None = None,
         quiet: bool = True,
         on_step: Callable[[int, np.ndarray], None] | None = None,
@@ -143,7 +144,7 @@ class Session:
             t = k * step
             tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
             if writer:
-                _log_step(writer, dyn, round(t * 1e9), vals, tau, r.fmu.getBoolean(self.stuck_vrs), n)
+                writer.log_state(round(t * 1e9), vals, tau, r.stuck_flags())
             r.set_tau(tau)
             r.step(step)
             vals = np.array(r.get_real(self.out_vrs))
@@ -162,7 +163,7 @@ class Session:
             if not writer and len(r.log) > 10_000:  # keep memory bounded on long unlogged runs
                 del r.log[:-100]
         if writer:
-            _log_step(writer, dyn, round(steps * step * 1e9), vals, tau, r.fmu.getBoolean(self.stuck_vrs), n)
+            writer.log_state(round(steps * step * 1e9), vals, tau, r.stuck_flags())
         return Result(
             writer.path if writer else None,
             steps,
@@ -194,12 +195,19 @@ def run_metadata(
     }  # fmt: skip
 
 
-def open_log(out: str | Path, robot: Robot, meta: dict[str, str]) -> RunLog:
+def open_log(
+    out: str | Path, robot: Robot, meta: dict[str, str], dyn: Dynamics, background: bool = False
+) -> RunLog | BackgroundLog:
+    """The run's log; ``background``: written by a second process (long runs, see BackgroundLog)."""
     root = "world"
     link_frames = [j.name or f"link{i + 1}" for i, j in enumerate(robot.joints)]
     if robot.urdf:
         root, link_frames = _urdf_frames(robot)
-    return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf)
+
+    def make() -> RunLog:
+        return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn)
+
+    return BackgroundLog(out, robot.n, make) if background else make()
 
 
 def simulate(
@@ -226,7 +234,8 @@ def simulate(
     writer = None
     try:
         if log:
-            writer = open_log(out, robot, run_metadata(robot, session, sets, step, stop_time, profile, tolerance, argv))
+            meta = run_metadata(robot, session, sets, step, stop_time, profile, tolerance, argv)
+            writer = open_log(out, robot, meta, dyn, background=round(stop_time / step) >= BACKGROUND_STEPS)
         result = session.run(
             lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, dyn, writer, tolerance, quiet
         )
@@ -239,26 +248,6 @@ def simulate(
 
         plot_run(out, plot)
     return result
-
-
-def _log_step(writer: RunLog, dyn: Dynamics, t_ns: int, vals: np.ndarray, tau: np.ndarray, stuck: list, n: int) -> None:
-    q = vals[:n]
-    T, Tt = dyn.forward_kinematics(q)
-    writer.step(
-        t_ns,
-        q,
-        vals[n : 2 * n],
-        vals[2 * n : 3 * n],
-        tau,
-        vals[3 * n : 4 * n],
-        stuck,
-        vals[4 * n : 4 * n + 3],
-        vals[4 * n + 3 : 4 * n + 7],
-        vals[4 * n + 7],
-        vals[4 * n + 8],
-        T,
-        Tt,
-    )
 
 
 def _urdf_frames(robot: Robot) -> tuple[str, list[str]]:

@@ -4,7 +4,6 @@ recordings, input profiles and the computed-torque controller."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import subprocess
@@ -20,7 +19,7 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 
 from harness.fmu_runner import Runner
-from harness.mcap_log import JSON_SCHEMAS, PROTO, LogError, load
+from harness.mcap_log import JSON_SCHEMAS, PROTO, load
 from harness.presets import panda, rr
 from harness.profiles import trajectory
 from harness.recordings import RECORDINGS, ROOT
@@ -39,7 +38,7 @@ STICKY = {
 @pytest.fixture(scope="module")
 def rr_log(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("logs") / "rr.mcap"
-    simulate("rr", 1.5, 1e-3, "sine:4:0.7", out, sets=STICKY, quiet=True)
+    simulate("rr", 2.5, 1e-3, "zero", out, sets=STICKY, quiet=True)  # falls, sticks and slips
     return out
 
 
@@ -64,16 +63,10 @@ def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
     with open(rr_log, "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary.statistics.message_count == sum(counts.values())
-    assert counts["/joint_states"] == 1501 and counts["/tf"] == 1501
-    assert {c.topic for c in chans.values()} >= {
-        "/joint_states",
-        "/joint_friction",
-        "/tf",
-        "/tool_pose",
-        "/energy",
-        "/input/tau",
-        "/friction_events",
-    }
+    assert counts["/joint_states"] == 2501 and counts["/tf"] == 2501 and counts["/friction_events"] > 0
+    # channels appear with their first message: friction events only when there were any
+    assert {c.topic for c in chans.values()} >= {"/joint_states", "/joint_friction", "/tf", "/tool_pose", "/energy",
+                                                 "/input/tau"}
     assert {s.name for s in schemas.values()} >= {
         "foxglove.JointStates",
         "foxglove.FrameTransforms",
@@ -89,9 +82,8 @@ def test_round_trip_fmu_outputs_to_mcap_is_exact(rr_log):
     with Runner(fmu) as r:
         r.initialize(**STICKY)
         rows = [np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")])]
-        for k in range(1500):
-            t = k * 1e-3  # the profile's own arithmetic: A sin(2 pi F t + P)
-            r.set_tau(np.full(2, 4.0 * math.sin(2 * math.pi * 0.7 * t + 0.0)))
+        for _ in range(2500):
+            r.set_tau([0.0, 0.0])
             r.step(1e-3)
             rows.append(np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")]))
     want = np.array(rows)
@@ -99,7 +91,7 @@ def test_round_trip_fmu_outputs_to_mcap_is_exact(rr_log):
         [run.array("/joint_states", p) for p in ("q", "qd", "qdd")] + [run.array("/joint_friction", "tau_friction")]
     )
     np.testing.assert_array_equal(got, want)
-    np.testing.assert_array_equal(run.t, np.round(np.arange(1501) * 1e-3 * 1e9) * 1e-9)
+    np.testing.assert_array_equal(run.t, np.round(np.arange(2501) * 1e-3 * 1e9) * 1e-9)
     assert run.metadata["manip"]["robot"] == "rr"
 
 
@@ -118,6 +110,9 @@ def test_recordings_are_small_and_match_a_fresh_simulation(tmp_path):
 
 
 def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
+    """SIGKILL the simulation half-way. Its writer process (long runs log from a second process)
+    notices and closes the log; had it died too, the chunks already written would remain. Either
+    way the file holds a readable prefix of the run."""
     out = tmp_path / "killed.mcap"
     proc = subprocess.Popen(
         [sys.executable, "-m", "harness.cli", "simulate", "panda", "--stop-time", "60", "--out", str(out), "--quiet"],
@@ -129,14 +124,15 @@ def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
-    with pytest.raises(LogError):
-        load(out)
+    size, stable = -1, 0
+    while stable < 5 and time.time() < deadline:  # let an orphaned writer finish
+        stable = stable + 1 if out.stat().st_size == size else 0
+        size = out.stat().st_size
+        time.sleep(0.1)
     run = load(out, allow_truncated=True)
-    assert run.truncated and run.channels["/joint_states"] > 100
-    assert np.all(np.diff(run.t) > 0)
-    res = subprocess.run([sys.executable, "-m", "harness.cli", "info", str(out)], capture_output=True, text=True)
-    assert res.returncode != 0 and "Traceback" not in res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1 and "not a complete MCAP log" in res.stderr
+    assert run.channels["/joint_states"] > 100
+    assert np.all(np.diff(run.t) > 0) and run.t[-1] < 60.0
+    assert run.metadata["manip"]["robot"] == "panda"
 
 
 @pytest.mark.parametrize("damage", ["truncate", "corrupt", "garbage", "empty"])
@@ -217,5 +213,5 @@ def test_harness_load_gives_dataframes(rr_log):
     df = run.frames["/energy"]
     assert list(df.columns) == ["kinetic", "potential", "total"]
     np.testing.assert_allclose(df["total"], df["kinetic"] + df["potential"], rtol=1e-15)
-    assert run.frames["/tf"].shape[0] == 1501
+    assert run.frames["/tf"].shape[0] == 2501
     _ = rr()

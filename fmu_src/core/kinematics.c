@@ -154,15 +154,9 @@ int manip_jacobian_dot_qd(manip_model *m, const double *q, const double *qd, int
     return MANIP_OK;
 }
 
-int manip_tool_pose(manip_model *m, const double *q, double *p, double *quat)
+/* rotation matrix -> unit quaternion (w, x, y, z), Shepperd's method, w >= 0 */
+static void rotation_quaternion(const double *R, double *quat)
 {
-    int rc = manip_check_ready(m, q, m->n, "q");
-    if (rc) return rc;
-    double *Rw = work_K(m), *pw = Rw + 9 * m->n;
-    double R[9];
-    manip_body_poses(m, q, Rw, pw);
-    tool_world(m, Rw, pw, R, p);
-    /* rotation matrix -> unit quaternion (Shepperd), w >= 0 */
     const double tr = R[0] + R[4] + R[8];
     double w, x, y, z;
     if (tr > 0) {
@@ -180,5 +174,34 @@ int manip_tool_pose(manip_model *m, const double *q, double *p, double *quat)
     }
     if (w < 0) { w = -w; x = -x; y = -y; z = -z; }
     quat[0] = w; quat[1] = x; quat[2] = y; quat[3] = z;
+}
+
+int manip_tool_pose(manip_model *m, const double *q, double *p, double *quat)
+{
+    int rc = manip_check_ready(m, q, m->n, "q");
+    if (rc) return rc;
+    double *Rw = work_K(m), *pw = Rw + 9 * m->n;
+    double R[9];
+    manip_body_poses(m, q, Rw, pw);
+    tool_world(m, Rw, pw, R, p);
+    rotation_quaternion(R, quat);
+    return MANIP_OK;
+}
+
+int manip_link_poses(manip_model *m, const double *q, double *out)
+{
+    int rc = manip_check_ready(m, q, m->n, "q");
+    if (rc) return rc;
+    const int n = m->n;
+    double *Rw = work_K(m), *pw = Rw + 9 * n;
+    double R[9], p[3];
+    manip_body_poses(m, q, Rw, pw);
+    for (int i = 0; i <= n; ++i) {
+        if (i < n) tf_compose(R, p, Rw + 9 * i, pw + 3 * i, m->body[i].Rpost, m->body[i].ppost);
+        else tool_world(m, Rw, pw, R, p);
+        double *o = out + 7 * i;
+        v3_copy(o, p);
+        rotation_quaternion(R, o + 3);
+    }
     return MANIP_OK;
 }

@@ -132,6 +132,8 @@ int manip_jacobian(manip_model *m, const double *q, int local, double *J);
 int manip_jacobian_dot_qd(manip_model *m, const double *q, const double *qd, int local, double *Jdqd);
 /* Tool pose: position (3) and unit quaternion (w, x, y, z) in the base frame. */
 int manip_tool_pose(manip_model *m, const double *q, double *p, double *quat);
+/* Poses of the user frames 1..n and of the tool: out[7 i] = x y z qw qx qy qz (n + 1 rows). */
+int manip_link_poses(manip_model *m, const double *q, double *out);
 
 /* ---- rnea.c: recursive Newton-Euler ---------------------------------- */
 /* tau = M(q) qdd + V(q, qd) + G(q) (armature included, no friction).
