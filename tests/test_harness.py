@@ -65,8 +65,14 @@ def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
     assert summary.statistics.message_count == sum(counts.values())
     assert counts["/joint_states"] == 2501 and counts["/tf"] == 2501 and counts["/friction_events"] > 0
     # channels appear with their first message: friction events only when there were any
-    assert {c.topic for c in chans.values()} >= {"/joint_states", "/joint_friction", "/tf", "/tool_pose", "/energy",
-                                                 "/input/tau"}
+    assert {c.topic for c in chans.values()} >= {
+        "/joint_states",
+        "/joint_friction",
+        "/tf",
+        "/tool_pose",
+        "/energy",
+        "/input/tau",
+    }
     assert {s.name for s in schemas.values()} >= {
         "foxglove.JointStates",
         "foxglove.FrameTransforms",
