@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import struct
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -331,42 +331,61 @@ def verify_sections(data: bytes) -> None:
         raise LogError("the data section fails its CRC (corrupted)")
 
 
+class Records:
+    """The records of a log, CRCs validated (chunks, and the data and summary sections). Iterating
+    yields every record, with ``schemas`` and ``channels`` filled as they come. A truncated or
+    corrupted file raises LogError, unless ``allow_truncated``: then iteration stops at the damage
+    and ``truncated`` is set."""
+
+    def __init__(self, path: str | Path, allow_truncated: bool = False) -> None:
+        self.path = Path(path)
+        self.allow_truncated = allow_truncated
+        self.truncated = False
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        if not self.path.exists():
+            raise LogError(f"{self.path}: no such file")
+        if not allow_truncated:
+            try:
+                verify_sections(self.path.read_bytes())
+            except LogError as e:
+                raise LogError(f"{self.path}: not a complete MCAP log ({e})") from None
+
+    def __iter__(self) -> Iterator[Any]:
+        try:
+            with open(self.path, "rb") as f:
+                for rec in StreamReader(f, validate_crcs=True).records:
+                    if isinstance(rec, Schema):
+                        self.schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        self.channels[rec.id] = rec
+                    yield rec
+        except (McapError, EOFError, ValueError, OSError, KeyError, struct.error) as e:
+            if not self.allow_truncated:
+                raise LogError(f"{self.path}: not a complete MCAP log ({type(e).__name__}: {e})") from None
+            self.truncated = True
+
+    def schema_of(self, msg: Message) -> tuple[Channel, Schema | None]:
+        ch = self.channels[msg.channel_id]
+        return ch, self.schemas.get(ch.schema_id)
+
+
 def load(path: str | Path, allow_truncated: bool = False) -> Run:
     """Read a run log (CRCs validated). A truncated or corrupted file raises LogError unless
     ``allow_truncated``, in which case the readable prefix is returned with ``truncated = True``."""
-    path = Path(path)
-    if not path.exists():
-        raise LogError(f"{path}: no such file")
-    run = Run(path)
-    if not allow_truncated:
-        try:
-            verify_sections(path.read_bytes())
-        except LogError as e:
-            raise LogError(f"{path}: not a complete MCAP log ({e})") from None
-    schemas: dict[int, Schema] = {}
-    chans: dict[int, Channel] = {}
+    records = Records(path, allow_truncated)
+    run = Run(records.path)
     rows: dict[str, list[tuple[float, dict[str, Any]]]] = {}
-    finished = False
-    try:
-        with open(path, "rb") as f:
-            for rec in StreamReader(f, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    chans[rec.id] = rec
-                elif isinstance(rec, Message):
-                    _decode(rec, chans, schemas, rows, run)
-                elif isinstance(rec, Metadata):
-                    run.metadata[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Attachment):
-                    run.attachments[rec.name] = bytes(rec.data)
-            finished = True
-    except (McapError, EOFError, ValueError, OSError, KeyError, struct.error) as e:
-        if not allow_truncated:
-            raise LogError(f"{path}: not a complete MCAP log ({type(e).__name__}: {e})") from None
-        run.truncated = True
-    if finished and not rows and not run.metadata:
-        raise LogError(f"{path}: an empty MCAP file")
+    for rec in records:
+        if isinstance(rec, Message):
+            _decode(rec, records.channels, records.schemas, rows, run)
+        elif isinstance(rec, Metadata):
+            run.metadata[rec.name] = dict(rec.metadata)
+        elif isinstance(rec, Attachment):
+            run.attachments[rec.name] = bytes(rec.data)
+    run.truncated = records.truncated
+    if not records.truncated and not rows and not run.metadata:
+        raise LogError(f"{run.path}: an empty MCAP file")
     for topic, recs in rows.items():
         run.frames[topic] = _rows(recs)
         run.channels[topic] = len(recs)

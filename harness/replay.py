@@ -11,17 +11,16 @@ replayed trajectory on the usual channels and the recorded one on
 from __future__ import annotations
 
 import json
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
+from mcap.records import Message, Metadata
+from mcap_ros2.decoder import DecoderFactory
 
 from .core import Dynamics
-from .mcap_log import LogError, verify_sections
+from .mcap_log import LogError, Records
 from .robot import Robot
 from .simulate import Session, apply_sets, fmu_for, open_log, run_metadata
 
@@ -54,77 +53,51 @@ def _check_monotonic(t: np.ndarray, what: str) -> None:
 
 
 def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False) -> Recorded:
-    path = Path(path)
-    if not path.exists():
-        raise ReplayError(f"{path}: no such file")
     names = robot.joint_names
-    schemas: dict[int, Schema] = {}
-    chans: dict[int, Channel] = {}
     meta: dict[str, str] = {}
     inputs: list[tuple[int, list[float]]] = []
     states: list[tuple[int, list[float], list[float], list[float] | None]] = []
     ros_topic: str | None = None
     decode_ros = None
-    if not allow_truncated:
-        try:
-            verify_sections(path.read_bytes())
-        except LogError as e:
-            raise ReplayError(
-                f"{path}: not a complete MCAP log ({e}); --allow-truncated replays the readable prefix"
-            ) from None
     try:
-        with open(path, "rb") as f:
-            for rec in StreamReader(f, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec
-                elif isinstance(rec, Channel):
-                    chans[rec.id] = rec
-                elif getattr(rec, "name", None) == "manip" and hasattr(rec, "metadata"):
-                    meta = dict(rec.metadata)  # type: ignore[attr-defined]
-                elif isinstance(rec, Message):
-                    ch = chans[rec.channel_id]
-                    if ch.topic == "/input/tau":
-                        msg = json.loads(rec.data)
-                        if msg["name"] != names:
-                            unknown = sorted(set(msg["name"]) - set(names))
-                            raise ReplayError(
-                                f"{path}: /input/tau joints {msg['name']} do not match the robot's "
-                                f"{names}" + (f" (unknown: {unknown})" if unknown else "")
-                            )
-                        inputs.append((rec.log_time, msg["tau"]))
-                    elif ch.topic == "/joint_states" and ch.message_encoding == "protobuf":
-                        from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
-
-                        m = JointStates.FromString(rec.data)
-                        states.append(
-                            (rec.log_time, [j.position for j in m.joints], [j.velocity for j in m.joints], None)
-                        )
-                    elif ch.message_encoding == "cdr" and schemas[ch.schema_id].name == ROS_JOINT_STATE:
-                        if decode_ros is None:
-                            from mcap_ros2.decoder import DecoderFactory
-
-                            decode_ros = DecoderFactory().decoder_for("cdr", schemas[ch.schema_id])
-                        if ros_topic is None:
-                            ros_topic = ch.topic
-                        m = decode_ros(rec.data)
-                        idx = _match(list(m.name), names, path)
-                        eff = list(m.effort)
-                        if len(eff) != len(m.name):
-                            raise ReplayError(
-                                f"{path}: {ch.topic} message at {rec.log_time * 1e-9:.9f} s has "
-                                f"{len(eff)} efforts for {len(m.name)} joints"
-                            )
-                        pos = [m.position[i] for i in idx] if len(m.position) == len(m.name) else [np.nan] * len(idx)
-                        vel = [m.velocity[i] for i in idx] if len(m.velocity) == len(m.name) else [0.0] * len(idx)
-                        states.append((rec.log_time, pos, vel, [eff[i] for i in idx]))
-    except (McapError, EOFError, OSError, KeyError, struct.error) as e:
-        if not allow_truncated:
-            raise ReplayError(
-                f"{path}: not a complete MCAP log ({type(e).__name__}: {e}); "
-                "--allow-truncated replays the readable prefix"
-            ) from None
+        records = Records(path, allow_truncated)
+        path = records.path
+        for rec in records:
+            if isinstance(rec, Metadata) and rec.name == "manip":
+                meta = dict(rec.metadata)
+            if not isinstance(rec, Message):
+                continue
+            ch, schema = records.schema_of(rec)
+            if ch.topic == "/input/tau":
+                msg = json.loads(rec.data)
+                if msg["name"] != names:
+                    unknown = sorted(set(msg["name"]) - set(names))
+                    raise ReplayError(
+                        f"{path}: /input/tau joints {msg['name']} do not match the robot's {names}"
+                        + (f" (unknown: {unknown})" if unknown else "")
+                    )
+                inputs.append((rec.log_time, msg["tau"]))
+            elif ch.topic == "/joint_states" and ch.message_encoding == "protobuf":
+                m = JointStates.FromString(rec.data)
+                states.append((rec.log_time, [j.position for j in m.joints], [j.velocity for j in m.joints], None))
+            elif ch.message_encoding == "cdr" and schema is not None and schema.name == ROS_JOINT_STATE:
+                if decode_ros is None:
+                    decode_ros = DecoderFactory().decoder_for("cdr", schema)
+                ros_topic = ros_topic or ch.topic
+                m = decode_ros(rec.data)
+                idx = _match(list(m.name), names, path)
+                eff = list(m.effort)
+                if len(eff) != len(m.name):
+                    raise ReplayError(
+                        f"{path}: {ch.topic} message at {rec.log_time * 1e-9:.9f} s has {len(eff)} "
+                        f"efforts for {len(m.name)} joints"
+                    )
+                pos = [m.position[i] for i in idx] if len(m.position) == len(m.name) else [np.nan] * len(idx)
+                vel = [m.velocity[i] for i in idx] if len(m.velocity) == len(m.name) else [0.0] * len(idx)
+                states.append((rec.log_time, pos, vel, [eff[i] for i in idx]))
     except LogError as e:
-        raise ReplayError(str(e)) from None
+        hint = "" if allow_truncated else "; --allow-truncated replays the readable prefix"
+        raise ReplayError(f"{e}{hint}") from None
     if inputs:
         kind = "manip"
         t_in = np.array([t for t, _ in inputs], dtype=np.int64)
