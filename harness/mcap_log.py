@@ -31,6 +31,7 @@ from typing import Any
 
 import foxglove
 import numpy as np
+import orjson
 import pandas as pd
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -213,27 +214,39 @@ class RunLog:
         t_ns = block[:, 0].astype(np.int64)
         ints = np.stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000], axis=1)
         msgs = {topic: tpl.fill(full, ints) for topic, tpl in self._tpl.items()}
-        js, tf, tp = (self.ch[k].log for k in ("/joint_states", "/tf", "/tool_pose"))
-        fr, tq, en = (self.ch[k].log for k in ("/joint_friction", "/input/tau", "/energy"))
-        names = self._names_json
+        # the SDK's channel.log wraps base.log with checks we do not need: call base.log directly
+        js, tf, tp = (self.ch[k].base.log for k in ("/joint_states", "/tf", "/tool_pose"))
+        fr, tq, en = (self.ch[k].base.log for k in ("/joint_friction", "/input/tau", "/energy"))
+        names = self.names
         lists = block.tolist()
+        tau_f_cols, tau_cols, stuck_cols = (
+            slice(1 + 3 * n, 1 + 4 * n),
+            slice(4 * n + 10, 5 * n + 10),
+            slice(5 * n + 10, None),
+        )
         for k in range(rows):
             t = int(t_ns[k])
             sec, nsec = divmod(t, 1_000_000_000)
             v = lists[k]
-            js(msgs["/joint_states"][k].tobytes(), log_time=t)
-            stamp = f'{{"timestamp":{{"sec":{sec},"nsec":{nsec}}},'
-            tau_f = ",".join(map(repr, v[1 + 3 * n : 1 + 4 * n]))
-            stuck = ",".join("true" if x else "false" for x in v[5 * n + 10 :])
-            fr(f'{stamp}"name":{names},"tau_friction":[{tau_f}],"stuck":[{stuck}]}}'.encode(), log_time=t)
-            tq(
-                f'{stamp}"name":{names},"tau":[{",".join(map(repr, v[4 * n + 10 : 5 * n + 10]))}]}}'.encode(),
-                log_time=t,
+            stamp = {"sec": sec, "nsec": nsec}
+            js(msgs["/joint_states"][k].tobytes(), t, None)
+            fr(
+                orjson.dumps(
+                    {
+                        "timestamp": stamp,
+                        "name": names,
+                        "tau_friction": v[tau_f_cols],
+                        "stuck": [x != 0.0 for x in v[stuck_cols]],
+                    }
+                ),
+                t,
+                None,
             )
+            tq(orjson.dumps({"timestamp": stamp, "name": names, "tau": v[tau_cols]}), t, None)
             ke, pe = v[4 * n + 8], v[4 * n + 9]
-            en(f'{stamp}"kinetic":{ke!r},"potential":{pe!r},"total":{ke + pe!r}}}'.encode(), log_time=t)
-            tf(msgs["/tf"][k].tobytes(), log_time=t)
-            tp(msgs["/tool_pose"][k].tobytes(), log_time=t)
+            en(orjson.dumps({"timestamp": stamp, "kinetic": ke, "potential": pe, "total": ke + pe}), t, None)
+            tf(msgs["/tf"][k].tobytes(), t, None)
+            tp(msgs["/tool_pose"][k].tobytes(), t, None)
         self.seq += rows
         if self.seq // FLUSH_EVERY != (self.seq - rows) // FLUSH_EVERY:
             self.w.flush()
@@ -478,9 +491,11 @@ def info(path: str | Path) -> str:
 BLOCK = 250  # communication points per block sent to the writer process
 
 
-def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog]) -> None:
+def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog], parent_ends: tuple[Any, ...]) -> None:
     """The writer process: open the log, then turn blocks of raw numbers into messages until told
     to close, or until the simulation process disappears (the log is then still finished)."""
+    for end in parent_ends:  # the parent's pipe ends, inherited by fork: without closing them no EOF
+        end.close()  # would ever arrive when the parent dies
     try:
         log = make()
     except Exception as e:
@@ -522,7 +537,9 @@ class BackgroundLog:
         ctx = mp.get_context("fork")
         recv, self._conn = ctx.Pipe(duplex=False)
         ready_recv, ready_send = ctx.Pipe(duplex=False)
-        self._proc: Any = ctx.Process(target=_writer_main, args=(recv, ready_send, make), daemon=True)
+        self._proc: Any = ctx.Process(
+            target=_writer_main, args=(recv, ready_send, make, (self._conn, ready_recv)), daemon=True
+        )
         self._proc.start()
         recv.close()
         ready_send.close()

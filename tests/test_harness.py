@@ -115,10 +115,23 @@ def test_recordings_are_small_and_match_a_fresh_simulation(tmp_path):
             assert len(rec.events) > 0 and len(rec.events) == len(fresh.events)
 
 
+def _processes_mentioning(text: str) -> list[int]:
+    """PIDs whose command line contains ``text`` (read from /proc: no subprocess, no LD_PRELOAD)."""
+    found = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit() and int(d.name) != os.getpid():
+            try:
+                if text in (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace"):
+                    found.append(int(d.name))
+            except OSError:
+                pass
+    return found
+
+
 def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
     """SIGKILL the simulation half-way. Its writer process (long runs log from a second process)
-    notices and closes the log; had it died too, the chunks already written would remain. Either
-    way the file holds a readable prefix of the run."""
+    sees the pipe close, finishes the log and exits; had it died too, the chunks already written
+    would remain readable (see the truncated-file tests)."""
     out = tmp_path / "killed.mcap"
     proc = subprocess.Popen(
         [sys.executable, "-m", "harness.cli", "simulate", "panda", "--stop-time", "60", "--out", str(out), "--quiet"],
@@ -135,7 +148,8 @@ def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
         stable = stable + 1 if out.stat().st_size == size else 0
         size = out.stat().st_size
         time.sleep(0.1)
-    run = load(out, allow_truncated=True)
+    assert _processes_mentioning(str(out)) == [], "the orphaned writer process must exit once the simulation is gone"
+    run = load(out)  # the writer closed the log properly
     assert run.channels["/joint_states"] > 100
     assert np.all(np.diff(run.t) > 0) and run.t[-1] < 60.0
     assert run.metadata["manip"]["robot"] == "panda"
