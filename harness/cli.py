@@ -27,14 +27,19 @@ def _floats(text: str | None, n: int, name: str) -> np.ndarray:
     return vals
 
 
-def _lock(items: list[str]) -> dict[str, float]:
+def _pairs(items: list[str], flag: str, what: str) -> dict[str, str]:
+    """NAME=VALUE arguments of a repeated option, in order."""
     out = {}
     for it in items:
         name, _, val = it.partition("=")
-        if not val:
-            raise ValueError(f"--lock expects JOINT=VALUE, got {it!r}")
-        out[name] = float(val)
+        if not name or not val:
+            raise ValueError(f"{flag} expects {what}=VALUE, got {it!r}")
+        out[name] = val
     return out
+
+
+def _lock(items: list[str]) -> dict[str, float]:
+    return {k: float(v) for k, v in _pairs(items, "--lock", "JOINT").items()}
 
 
 def cmd_dynamics(args: argparse.Namespace) -> int:
@@ -64,10 +69,7 @@ def cmd_build(args: argparse.Namespace) -> int:
 
 def _sets(items: list[str]) -> dict[str, float | str]:
     out: dict[str, float | str] = {}
-    for it in items:
-        name, _, val = it.partition("=")
-        if not val:
-            raise ValueError(f"--set expects NAME=VALUE, got {it!r}")
+    for name, val in _pairs(items, "--set", "NAME").items():
         try:
             out[name] = float(val)
         except ValueError:

@@ -136,7 +136,6 @@ class RunLog:
                 log_time=0, create_time=0, name="robot.urdf", media_type="application/xml", data=urdf.encode()
             )
             self._json("/robot_description", 0, {"data": urdf})
-        self._names_json = json.dumps(self.names)
         self._templates()
 
     def _templates(self) -> None:

@@ -109,7 +109,6 @@ class Session:
             "p_tool[1]", "p_tool[2]", "p_tool[3]", *(f"quat_tool[{k}]" for k in range(1, 5)),
             "kinetic_energy", "potential_energy",
         ])  # fmt: skip
-        self.stuck_vrs = self.runner.vrs(f"stuck[{i + 1}]" for i in range(n))
         self.used = False
         self.sha256 = hashlib.sha256(self.fmu.read_bytes()).hexdigest()
 

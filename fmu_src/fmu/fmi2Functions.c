@@ -158,24 +158,20 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     return (fmi2Status)fmu_set_real(fi, vr, nvr, value);
 }
 
+/* FMI 2 reads and writes Integer and Enumeration variables through fmi2Get/SetInteger. */
+static var_type int_kind(fmu_instance *fi, fmi2ValueReference vr, var_type t)
+{
+    const fmu_var *x = fmu_lookup(fi, vr);
+    return t == VT_INT && x && x->type == VT_ENUM ? VT_ENUM : t;
+}
+
 static fmi2Status get_ints(fmu_instance *fi, const fmi2ValueReference vr[], size_t nvr, int value[], var_type t)
 {
-    long long buf[64];
-    for (size_t k = 0; k < nvr; k += 64) {
-        const size_t m = nvr - k < 64 ? nvr - k : 64;
-        fmu_status st = FMU_ERROR;
-        if (t == VT_INT) {
-            /* Integer and Enumeration variables both go through fmi2GetInteger */
-            st = FMU_OK;
-            for (size_t j = 0; j < m && st == FMU_OK; ++j) {
-                const fmu_var *x = fmu_lookup(fi, vr[k + j]);
-                st = fmu_get_int(fi, &vr[k + j], 1, &buf[j], x && x->type == VT_ENUM ? VT_ENUM : VT_INT);
-            }
-        } else {
-            st = fmu_get_int(fi, vr + k, m, buf, t);
-        }
+    for (size_t k = 0; k < nvr; ++k) {
+        long long v = 0;
+        const fmu_status st = fmu_get_int(fi, &vr[k], 1, &v, int_kind(fi, vr[k], t));
         if (st != FMU_OK) return (fmi2Status)st;
-        for (size_t j = 0; j < m; ++j) value[k + j] = (int)buf[j];
+        value[k] = (int)v;
     }
     return fmi2OK;
 }
@@ -184,12 +180,7 @@ static fmi2Status set_ints(fmu_instance *fi, const fmi2ValueReference vr[], size
 {
     for (size_t k = 0; k < nvr; ++k) {
         const long long v = value[k];
-        var_type want = t;
-        if (t == VT_INT) {
-            const fmu_var *x = fmu_lookup(fi, vr[k]);
-            if (x && x->type == VT_ENUM) want = VT_ENUM;
-        }
-        const fmu_status st = fmu_set_int(fi, &vr[k], 1, &v, want);
+        const fmu_status st = fmu_set_int(fi, &vr[k], 1, &v, int_kind(fi, vr[k], t));
         if (st != FMU_OK) return (fmi2Status)st;
     }
     return fmi2OK;
