@@ -202,7 +202,7 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
             meta = run_metadata(
                 robot, session, run.params, run.step, run.stop_time, run.input, run.tolerance, ["manip", "batch"]
             )
-            writer = open_log(tmp, robot, meta, dyn)
+            writer = open_log(tmp, robot, meta, dyn, run.step)
         try:
             res = session.run(
                 lambda k, t, q, qd: tau_of(t, q, qd),

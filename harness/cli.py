@@ -12,7 +12,7 @@ from .core import CoreError, Dynamics
 from .dh_table import DHTableError
 from .fmu_build import BuildError, build_fmu
 from .fmu_runner import FMUError
-from .mcap_log import LogError
+from .mcap_log import POSE_RATE, LogError
 from .profiles import ProfileError
 from .robots import resolve
 from .urdf import URDFError
@@ -92,6 +92,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         args.quiet,
         args.tolerance,
         argv=["manip", *args.argv],
+        pose_rate=args.pose_rate,
     )
     if not args.quiet:
         print(
@@ -172,6 +173,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fmi", type=int, choices=(2, 3), default=2)
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="set an FMU parameter")
     s.add_argument("--tolerance", type=float, help="relative tolerance (default: the FMU's, 1e-6)")
+    s.add_argument(
+        "--pose-rate",
+        type=float,
+        default=POSE_RATE,
+        help=f"most /tf and /tool_pose messages per second (default {POSE_RATE:g}; 0: every step); "
+        "the other channels log every step",
+    )
     s.add_argument("--plot", help="write a PNG of q, qd, tau and friction")
     s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     s.set_defaults(func=cmd_simulate)

@@ -5,15 +5,17 @@ Channels (log time = simulation time in ns):
 | topic | schema | encoding |
 |---|---|---|
 | /joint_states | foxglove.JointStates (q, qd, qdd, effort = applied tau) | protobuf |
-| /joint_friction | manip.JointFriction (tau_friction, stuck) | json |
+| /joint_friction | manip.JointFriction (tau_friction, stuck) | protobuf |
 | /tf | foxglove.FrameTransforms (every link frame, and the tool) | protobuf |
 | /tool_pose | foxglove.PoseInFrame | protobuf |
-| /energy | manip.Energy | json |
-| /input/tau | manip.JointTorques (the input torques) | json |
+| /energy | manip.Energy | protobuf |
+| /input/tau | manip.JointTorques (the input torques) | protobuf |
 | /friction_events | foxglove.Log | protobuf |
 | /robot_description | std_msgs/String (the URDF, once) | json |
 
-plus the URDF as an attachment and a ``manip`` metadata record. Written with
+(manip.* in harness/schemas.py) plus the URDF as an attachment and a ``manip`` metadata
+record. The state channels carry every communication point; the pose channels /tf and
+/tool_pose at most ``pose_every``-th one and the last (see POSE_RATE). Written with
 foxglove-sdk's MCAP writer, read with the mcap package. Chunks are zstd compressed
 and reach the file as they fill (and the writer is flushed every FLUSH_EVERY steps),
 so a run killed half-way leaves a readable prefix.
@@ -27,12 +29,10 @@ import zlib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import foxglove
 import numpy as np
-import orjson
-import pandas as pd
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
@@ -43,9 +43,17 @@ from mcap.records import Attachment, Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .pb_template import Template
+from .pb_template import Template, varint5
+from .schemas import Energy, JointFriction, JointTorques
+
+if TYPE_CHECKING:  # pandas only where logs are read: it is most of a simulating process's memory,
+    import pandas as pd  # which the writer's fork copies the page tables of
 
 CHUNK_SIZE = 256 * 1024
+ZSTD_LEVEL = 1  # against 3: 10 % less writer CPU, files within 0.3 % of the size (doubles compress little)
+# Hz, the default cap of the pose channels: like robot_state_publisher's publish_frequency (20 Hz by
+# default), the 3D panel needs display rate, not the integration's 1 kHz; both are functions of q
+POSE_RATE = 100.0
 FLUSH_EVERY = 1000  # communication points between explicit flushes of the writer (~0.4 ms each)
 
 
@@ -53,34 +61,13 @@ def _json_schema(title: str, props: dict[str, Any]) -> bytes:
     return json.dumps({"title": title, "type": "object", "properties": props}).encode()
 
 
-TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-NUMBERS = {"type": "array", "items": {"type": "number"}}
-JSON_SCHEMAS = {
-    "manip.JointFriction": _json_schema("manip.JointFriction", {
-        "timestamp": TIME, "name": {"type": "array", "items": {"type": "string"}},
-        "tau_friction": NUMBERS, "stuck": {"type": "array", "items": {"type": "boolean"}}}),
-    "manip.Energy": _json_schema("manip.Energy", {
-        "timestamp": TIME, "kinetic": {"type": "number"}, "potential": {"type": "number"},
-        "total": {"type": "number"}}),
-    "manip.JointTorques": _json_schema("manip.JointTorques", {
-        "timestamp": TIME, "name": {"type": "array", "items": {"type": "string"}}, "tau": NUMBERS}),
-    "std_msgs/String": _json_schema("std_msgs/String", {"data": {"type": "string"}}),
-}  # fmt: skip
+JSON_SCHEMAS = {"std_msgs/String": _json_schema("std_msgs/String", {"data": {"type": "string"}})}
 
 
-# The per-step JSON messages as byte templates: stamp (sec, nsec), then the JSON texts of the
-# names and of the numbers (see _json_rows). Same content as orjson.dumps of the message dict.
-FRICTION_JSON = b'{"timestamp":{"sec":%d,"nsec":%d},"name":%b,"tau_friction":[%b],"stuck":[%b]}'
-TAU_JSON = b'{"timestamp":{"sec":%d,"nsec":%d},"name":%b,"tau":[%b]}'
-ENERGY_JSON = b'{"timestamp":{"sec":%d,"nsec":%d},"kinetic":%b,"potential":%b,"total":%b}'
-
-
-def _json_rows(a: np.ndarray) -> list[bytes]:
-    """The rows of a 2-D float or bool array as JSON texts without brackets ("1.5,-2.0e-7", "true,false"):
-    one orjson call for the whole array, split between rows."""
-    if a.shape[0] == 0:
-        return []
-    return orjson.dumps(np.ascontiguousarray(a), option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].split(b"],[")
+def _split(msgs: np.ndarray) -> list[bytes]:
+    """The rows of a (rows, bytes) array of messages as bytes objects (one copy, then slices)."""
+    data, size = msgs.tobytes(), msgs.shape[1]
+    return [data[i : i + size] for i in range(0, len(data), size)]
 
 
 class LogError(ValueError):
@@ -99,9 +86,12 @@ class RunLog:
         metadata: dict[str, str],
         urdf: str = "",
         dyn: Any = None,
+        pose_every: int = 1,
     ) -> None:
         self.path = Path(path)
         self.dyn = dyn  # harness.core.Dynamics: the link frames of log_state
+        self.pose_every = max(1, int(pose_every))  # /tf and /tool_pose at every pose_every-th point, and the last
+        self._pose_last: tuple[int, bytes, bytes] | None = None  # the last row's poses when off the grid
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # foxglove-sdk's MCAP writer (Rust): about 1 us per message, where the pure-Python writer takes 4-8
         self._ctx = foxglove.Context()
@@ -111,11 +101,14 @@ class RunLog:
             context=self._ctx,
             # compression in the writer thread: no third busy thread beside the simulation and the writer
             writer_options=MCAPWriteOptions(
-                compression=MCAPCompression.Zstd, chunk_size=CHUNK_SIZE, profile="", compression_threads=0
+                compression=MCAPCompression.Zstd,
+                compression_level=ZSTD_LEVEL,
+                chunk_size=CHUNK_SIZE,
+                profile="",
+                compression_threads=0,
             ),
         )
         self.names = list(joint_names)
-        self._names_json = orjson.dumps(self.names)
         self.frames = list(link_frames)
         self.root = root_frame
         ch: dict[str, foxglove.Channel] = {}
@@ -125,24 +118,23 @@ class RunLog:
                 encoding="protobuf",
                 data=build_file_descriptor_set(cls).SerializeToString(),
             )
-            for cls in (JointStates, FrameTransforms, PoseInFrame, Log)
+            for cls in (JointStates, FrameTransforms, PoseInFrame, Log, JointFriction, JointTorques, Energy)
         }
         for topic, cls in (
             ("/joint_states", JointStates),
+            ("/joint_friction", JointFriction),
             ("/tf", FrameTransforms),
             ("/tool_pose", PoseInFrame),
+            ("/energy", Energy),
+            ("/input/tau", JointTorques),
             ("/friction_events", Log),
             ("/recorded/joint_states", JointStates),
         ):
             ch[topic] = foxglove.Channel(topic, schema=proto[cls], message_encoding="protobuf", context=self._ctx)
-        for topic, name in (
-            ("/joint_friction", "manip.JointFriction"),
-            ("/energy", "manip.Energy"),
-            ("/input/tau", "manip.JointTorques"),
-            ("/robot_description", "std_msgs/String"),
-        ):
-            schema = foxglove.Schema(name=name, encoding="jsonschema", data=JSON_SCHEMAS[name])
-            ch[topic] = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self._ctx)
+        schema = foxglove.Schema(name="std_msgs/String", encoding="jsonschema", data=JSON_SCHEMAS["std_msgs/String"])
+        ch["/robot_description"] = foxglove.Channel(
+            "/robot_description", schema=schema, message_encoding="json", context=self._ctx
+        )
         self.ch = ch
         self.seq = 0
         self._closed = False
@@ -200,11 +192,28 @@ class RunLog:
             o.w, o.x, o.y, o.z = dbl(c + 3), dbl(c + 4), dbl(c + 5), dbl(c + 6)
             return m.SerializeToString()
 
-        self._tpl = {
+        def joint_friction(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = JointFriction(name=self.names, tau_friction=[dbl(1 + 3 * n + k) for k in range(n)], stuck=[True] * n)
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            return m.SerializeToString()
+
+        def joint_torques(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = JointTorques(name=self.names, tau=[dbl(1 + w + k) for k in range(n)])
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            return m.SerializeToString()
+
+        def energy(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = Energy(kinetic=dbl(w - 1), potential=dbl(w), total=dbl(P))  # P: the total, appended to the block
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            return m.SerializeToString()
+
+        self._tpl = {  # in the order of the per-row messages (see log_block)
             "/joint_states": Template(joint_states),
-            "/tf": Template(transforms),
-            "/tool_pose": Template(tool_pose),
+            "/joint_friction": Template(joint_friction, tail_bools=range(1 + w + n, P)),
+            "/input/tau": Template(joint_torques),
+            "/energy": Template(energy),
         }
+        self._pose_tpl = {"/tf": Template(transforms), "/tool_pose": Template(tool_pose)}
 
     def _json(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         self.ch[topic].log(json.dumps(msg).encode(), log_time=t_ns)
@@ -224,40 +233,44 @@ class RunLog:
         """Many communication points (rows laid out as in _templates, without the poses). ``events``:
         (row, t_ns, message) friction events, each written after the messages of its row (row -1:
         before the first row), so that the file keeps the order in which things happened."""
-        n = len(self.names)
-        rows = block.shape[0]
-        poses = self.dyn.link_poses_many(block[:, 1 : 1 + n])
-        full = np.concatenate([block, poses.reshape(rows, -1)], axis=1)
-        t_ns = block[:, 0].astype(np.int64)
-        ints = np.stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000], axis=1)
-        msgs = {topic: tpl.fill(full, ints) for topic, tpl in self._tpl.items()}
-        # the SDK's channel.log wraps base.log with checks we do not need: call base.log directly
-        js, tf, tp = (self.ch[k].base.log for k in ("/joint_states", "/tf", "/tool_pose"))
-        fr, tq, en = (self.ch[k].base.log for k in ("/joint_friction", "/input/tau", "/energy"))
-        # the JSON messages: the numbers of all rows formatted by one orjson call per column group
-        tau_f = _json_rows(block[:, 1 + 3 * n : 1 + 4 * n])
-        tau = _json_rows(block[:, 4 * n + 10 : 5 * n + 10])
-        stuck = _json_rows(block[:, 5 * n + 10 :] != 0.0)
-        ke, pe = block[:, 4 * n + 8], block[:, 4 * n + 9]
-        energy = _json_rows(np.column_stack([ke, pe, ke + pe]))
-        names = self._names_json
+        n, rows = len(self.names), block.shape[0]
         pending = sorted(events, key=lambda e: e[0])
         e = 0
         while e < len(pending) and pending[e][0] < 0:
             self.event(pending[e][1], pending[e][2])
             e += 1
-        for k in range(rows):
-            t = int(t_ns[k])
-            sec, nsec = divmod(t, 1_000_000_000)
-            js(msgs["/joint_states"][k].tobytes(), t, None)
-            fr(FRICTION_JSON % (sec, nsec, names, tau_f[k], stuck[k]), t, None)
-            tq(TAU_JSON % (sec, nsec, names, tau[k]), t, None)
-            en(ENERGY_JSON % (sec, nsec, *energy[k].split(b",")), t, None)
-            tf(msgs["/tf"][k].tobytes(), t, None)
-            tp(msgs["/tool_pose"][k].tobytes(), t, None)
-            while e < len(pending) and pending[e][0] == k:
-                self.event(pending[e][1], pending[e][2])
-                e += 1
+        if rows:
+            t_ns = block[:, 0].astype(np.int64)
+            stamps = varint5(np.stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000], axis=1))
+            total = block[:, 4 * n + 8] + block[:, 4 * n + 9]  # kinetic + potential
+            ext = np.column_stack([block, total])
+            js, fr, tq, en = (_split(tpl.fill(ext, stamps)) for tpl in self._tpl.values())
+            # the pose rows: the grid of pose_every, plus the block's last row (written at close if it stays last)
+            on_grid = (np.arange(self.seq, self.seq + rows) % self.pose_every) == 0
+            pose_rows = np.flatnonzero(on_grid | (np.arange(rows) == rows - 1))
+            poses = self.dyn.link_poses_many(block[pose_rows, 1 : 1 + n])
+            full = np.concatenate([block[pose_rows], poses.reshape(len(pose_rows), -1)], axis=1)
+            tf, tp = (_split(tpl.fill(full, stamps[pose_rows])) for tpl in self._pose_tpl.values())
+            pose_of_row = [-1] * rows
+            for j, k in enumerate(pose_rows.tolist()):
+                if on_grid[k]:
+                    pose_of_row[k] = j
+            self._pose_last = None if on_grid[-1] else (int(t_ns[-1]), tf[-1], tp[-1])
+            # the SDK's channel.log wraps base.log with checks we do not need: call base.log directly
+            log_js, log_fr, log_tq, log_en = (self.ch[topic].base.log for topic in self._tpl)
+            log_tf, log_tp = self.ch["/tf"].base.log, self.ch["/tool_pose"].base.log
+            for k, t in enumerate(t_ns.tolist()):
+                log_js(js[k], t, None)
+                log_fr(fr[k], t, None)
+                log_tq(tq[k], t, None)
+                log_en(en[k], t, None)
+                j = pose_of_row[k]
+                if j >= 0:
+                    log_tf(tf[j], t, None)
+                    log_tp(tp[j], t, None)
+                while e < len(pending) and pending[e][0] == k:
+                    self.event(pending[e][1], pending[e][2])
+                    e += 1
         for _, t_ev, message in pending[e:]:  # rows beyond the block: keep them anyway
             self.event(t_ev, message)
         self.seq += rows
@@ -285,6 +298,10 @@ class RunLog:
         if self._closed:
             return
         self._closed = True
+        if self._pose_last is not None:  # the run's last state, off the pose grid
+            t, tf, tp = self._pose_last
+            self.ch["/tf"].base.log(tf, t, None)
+            self.ch["/tool_pose"].base.log(tp, t, None)
         self.w.close()
 
     def __enter__(self) -> RunLog:
@@ -301,6 +318,9 @@ PROTO = {
     "foxglove.FrameTransforms": FrameTransforms,
     "foxglove.PoseInFrame": PoseInFrame,
     "foxglove.Log": Log,
+    "manip.JointFriction": JointFriction,
+    "manip.JointTorques": JointTorques,
+    "manip.Energy": Energy,
 }
 
 
@@ -331,6 +351,8 @@ class Run:
 
 
 def _rows(records: list[tuple[float, dict[str, Any]]]) -> pd.DataFrame:
+    import pandas as pd
+
     if not records:
         return pd.DataFrame()
     return pd.DataFrame([r for _, r in records], index=pd.Index([t for t, _ in records], name="t"))
@@ -465,18 +487,24 @@ def _decode(
         elif isinstance(m, Log):
             run.events.append((t, m.message))
             return
+        else:  # manip.*: scalars by name, repeated numbers as name[1..n]
+            values = {f.name: getattr(m, f.name) for f in m.DESCRIPTOR.fields if f.name not in ("timestamp", "name")}
+            _flat(out, {k: v if isinstance(v, float | int) else list(v) for k, v in values.items()})
     else:
         msg = json.loads(rec.data)
         if ch.topic == "/robot_description":
             return
-        for key, val in msg.items():
-            if key in ("timestamp", "name"):
-                continue
-            if isinstance(val, list):
-                out.update({f"{key}[{k + 1}]": v for k, v in enumerate(val)})
-            else:
-                out[key] = val
+        _flat(out, {k: v for k, v in msg.items() if k not in ("timestamp", "name")})
     rows.setdefault(ch.topic, []).append((t, out))
+
+
+def _flat(out: dict[str, Any], fields: dict[str, Any]) -> None:
+    """Columns of a message: lists as key[1..n] (the FMU's variable names), scalars as they are."""
+    for key, val in fields.items():
+        if isinstance(val, list):
+            out.update({f"{key}[{k + 1}]": v for k, v in enumerate(val)})
+        else:
+            out[key] = val
 
 
 def info(path: str | Path) -> str:
@@ -501,12 +529,27 @@ def info(path: str | Path) -> str:
 
 # ---- writing from a second process ------------------------------------------------
 
-BLOCK = 250  # communication points per block sent to the writer process
+BLOCK = 100  # communication points per block handed to the writer process
+SLOTS = 16  # blocks in the shared ring: the simulation waits only when the writer is this far behind
+WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
 
 
-def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog], parent_ends: tuple[Any, ...]) -> None:
-    """The writer process: open the log, then turn blocks of raw numbers into messages until told
-    to close, or until the simulation process disappears (the log is then still finished)."""
+def _writer_main(
+    conn: Any,
+    ready: Any,
+    sent: Any,
+    free: Any,
+    ring: np.ndarray,
+    make: Callable[[], RunLog],
+    parent_ends: tuple[Any, ...],
+) -> None:
+    """The writer process: open the log, then turn blocks of raw numbers (rows of the shared ring) into
+    messages until told to close, or until the simulation process disappears (the log is then still
+    finished). Each processed slot is handed back through ``free``.
+
+    The writer waits on the semaphore ``sent``, not on the pipe: a pipe write wakes its reader
+    synchronously, and Linux then runs the reader on the writing CPU, so the simulation would stop
+    while a block is written (measured: 0.5 ms per block). A semaphore's wake-up goes to the idle CPU."""
     for end in parent_ends:  # the parent's pipe ends, inherited by fork: without closing them no EOF
         end.close()  # would ever arrive when the parent dies
     try:
@@ -517,13 +560,19 @@ def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog], parent_ends:
     ready.send("")
     try:
         while True:
+            # a message is in the pipe once ``sent`` is released; without one for a while, poll the pipe:
+            # readable with nothing sent means the simulation's end was closed (it exited or died)
+            if not sent.acquire(timeout=WRITER_POLL) and not conn.poll():
+                continue
             try:
                 msg = conn.recv()
             except (EOFError, OSError):
                 break
             kind = msg[0]
             if kind == "block":
-                log.log_block(msg[1], msg[2])
+                _, slot, rows, events = msg
+                log.log_block(ring[slot, :rows], events)
+                free.release()
             elif kind == "recorded":
                 log.recorded(*msg[1:])
             elif kind == "metadata":
@@ -532,14 +581,17 @@ def _writer_main(conn: Any, ready: Any, make: Callable[[], RunLog], parent_ends:
                 break
     finally:
         log.close()
+        ready.send("closed")  # the file is complete: the parent need not wait for this process to exit
 
 
 class BackgroundLog:
-    """A RunLog written by a forked process: the simulation loop only copies each step's numbers
-    into a block (a few microseconds), and the writer process serializes and writes them on the
-    other core. Events travel with their block and keep their place among the states."""
+    """A RunLog written by a forked process. The simulation loop copies each step's numbers into a
+    row of a ring of blocks in shared memory (about a microsecond) and, per full block, sends the
+    writer a few bytes naming it; the writer serializes and writes on the other core and hands the
+    block back. Events travel with their block and keep their place among the states."""
 
     def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
+        import mmap
         import multiprocessing as mp
 
         self.path = Path(path)
@@ -549,39 +601,53 @@ class BackgroundLog:
             self.path.open("wb").close()
         except OSError as e:
             raise LogError(f"{self.path}: cannot open the log: {e.strerror or e}") from None
+        width = 1 + (4 * n + 9) + 2 * n
+        self._mem = mmap.mmap(-1, SLOTS * BLOCK * width * 8)  # anonymous, MAP_SHARED: shared after the fork
+        self._ring = np.frombuffer(self._mem, dtype=np.float64).reshape(SLOTS, BLOCK, width)
         # fork before anything opens the writer: the child builds the RunLog (and its Rust writer) itself,
         # while the simulation starts; its "ready" (or its error) is read at the first block
         ctx = mp.get_context("fork")
         recv, self._conn = ctx.Pipe(duplex=False)
         self._ready, ready_send = ctx.Pipe(duplex=False)
+        self._free = ctx.Semaphore(SLOTS - 1)  # the slot being filled is taken
+        self._sent = ctx.Semaphore(0)  # one per message in the pipe (see _writer_main)
         self._proc: Any = ctx.Process(
-            target=_writer_main, args=(recv, ready_send, make, (self._conn, self._ready)), daemon=True
+            target=_writer_main,
+            args=(recv, ready_send, self._sent, self._free, self._ring, make, (self._conn, self._ready)),
+            daemon=True,
         )
         self._proc.start()
         recv.close()
         ready_send.close()
-        self._buf = np.empty((BLOCK, 1 + (4 * n + 9) + 2 * n))
+        self._started = False
+        self._slot = 0
+        self._buf = self._ring[0]
         self._k = 0
         self._events: list[tuple[int, int, str]] = []  # (row in the block, t_ns, message)
 
     def _check_ready(self) -> None:
         """Raise the writer's startup error, if any (waits for its ready message once)."""
-        if self._ready is None:
+        if self._started:
             return
         try:
             err = self._ready.recv()
         except EOFError:
             err = "the writer process exited"
-        self._ready.close()
-        self._ready = None
+        self._started = True
         if err:
+            self._ready.close()
             self._proc.join()
             self._proc = None
             raise LogError(f"{self.path}: cannot open the log: {err}")
 
     def _send(self, msg: tuple[Any, ...]) -> None:
         self._check_ready()
-        self._conn.send(msg)
+        try:
+            self._conn.send(msg)
+        except OSError:  # the writer's end is closed: it died
+            self._proc.join(1.0)
+            raise LogError(f"{self.path}: the log writer process died (exit code {self._proc.exitcode})") from None
+        self._sent.release()
 
     def log_state(self, t_ns: int, vals: Sequence[float], tau: Sequence[float], stuck: Sequence[bool]) -> None:
         n, row = self.n, self._buf[self._k]
@@ -595,9 +661,15 @@ class BackgroundLog:
             self._send_block()
 
     def _send_block(self) -> None:
-        if self._k or self._events:
-            self._send(("block", self._buf[: self._k].copy(), self._events))
-            self._k, self._events = 0, []
+        if not (self._k or self._events):
+            return
+        self._send(("block", self._slot, self._k, self._events))
+        self._k, self._events = 0, []
+        self._slot = (self._slot + 1) % SLOTS
+        while not self._free.acquire(timeout=WRITER_POLL):  # the next slot, once the writer has handed it back
+            if not self._proc.is_alive():
+                raise LogError(f"{self.path}: the log writer process died (exit code {self._proc.exitcode})")
+        self._buf = self._ring[self._slot]
 
     def event(self, t_ns: int, message: str) -> None:
         """A friction event after the last logged state: it travels with its block."""
@@ -614,6 +686,7 @@ class BackgroundLog:
     def close(self) -> None:
         if self._proc is None:
             return
+        closed = ""
         try:
             self._send_block()
             self._send(("close",))
@@ -621,6 +694,10 @@ class BackgroundLog:
             self._conn.close()
             proc, self._proc = self._proc, None
             if proc is not None:  # None: the startup error was raised, the process is gone
-                proc.join()
-        if proc is not None and proc.exitcode != 0:
+                try:  # "closed" once the file is complete; the exiting process is reaped later
+                    closed = self._ready.recv()
+                except (EOFError, OSError):
+                    proc.join()
+                self._ready.close()
+        if proc is not None and closed != "closed":
             raise LogError(f"{self.path}: the log writer process failed (exit code {proc.exitcode})")

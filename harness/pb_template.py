@@ -1,7 +1,7 @@
 """Protobuf messages of fixed shape serialized for many rows at once with numpy.
 
 A message whose fields are doubles and timestamps (JointStates, FrameTransforms,
-PoseInFrame with fixed names) serializes to the same bytes up to those values, once
+PoseInFrame with fixed names; and a last packed field of bools) serializes to the same bytes up to those values, once
 the timestamps' varints have a fixed width. So: serialize a prototype (made by the
 protobuf library itself) whose doubles and timestamps hold unique sentinels, find the
 sentinels' byte offsets, and write a block of rows into copies of that template.
@@ -12,7 +12,7 @@ parsers accept), so sec < 2^35 and nanos < 10^9 fit.
 from __future__ import annotations
 
 import struct
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -20,12 +20,12 @@ SENTINEL_BASE = 2**28  # a varint of 5 bytes
 
 
 def varint5(x: np.ndarray) -> np.ndarray:
-    """(rows, 5) uint8: x as 5-byte varints."""
+    """x.shape + (5,) uint8: x as 5-byte varints."""
     x = x.astype(np.uint64)
-    out = np.empty((x.size, 5), dtype=np.uint8)
+    out = np.empty((*x.shape, 5), dtype=np.uint8)
     for k in range(4):
-        out[:, k] = ((x >> np.uint64(7 * k)) & np.uint64(0x7F)) | np.uint64(0x80)
-    out[:, 4] = (x >> np.uint64(28)) & np.uint64(0x7F)
+        out[..., k] = ((x >> np.uint64(7 * k)) & np.uint64(0x7F)) | np.uint64(0x80)
+    out[..., 4] = (x >> np.uint64(28)) & np.uint64(0x7F)
     return out
 
 
@@ -46,7 +46,14 @@ class Template:
     to assign, put_stamp(column_sec, column_nsec) returns (sec, nsec) sentinels. The template then maps
     block columns to byte offsets."""
 
-    def __init__(self, build: Callable[[Callable[[int], float], Callable[[int, int], tuple[int, int]]], bytes]) -> None:
+    def __init__(
+        self,
+        build: Callable[[Callable[[int], float], Callable[[int, int], tuple[int, int]]], bytes],
+        tail_bools: Sequence[int] = (),
+    ) -> None:
+        """``tail_bools``: block columns written as the message's last bytes, one bool each (a packed
+        repeated bool as the last field, which ``build`` fills with as many flags)."""
+        self._bool_cols = np.array(tail_bools, dtype=np.intp)
         doubles: list[tuple[float, int]] = []
         stamps: list[tuple[int, int]] = []
 
@@ -79,20 +86,20 @@ class Template:
         # one fancy-indexed write per kind: byte positions of every double and every timestamp
         self._dbl_cols = np.array([c for _, c in self.doubles], dtype=np.intp)
         self._dbl_bytes = (np.array([o for o, _ in self.doubles], dtype=np.intp)[:, None] + np.arange(8)).ravel()
-        stamp_cols = sorted({c for _, c in self.stamps})
-        self._stamp_cols = np.array(stamp_cols, dtype=np.intp)
-        self._stamp_pick = np.array([stamp_cols.index(c) for _, c in self.stamps], dtype=np.intp)
+        self._stamp_cols = np.array([c for _, c in self.stamps], dtype=np.intp)  # in the template's order
         self._stamp_bytes = (np.array([o for o, _ in self.stamps], dtype=np.intp)[:, None] + np.arange(5)).ravel()
 
-    def fill(self, block: np.ndarray, ints: np.ndarray) -> np.ndarray:
+    def fill(self, block: np.ndarray, stamps: np.ndarray) -> np.ndarray:
         """(rows, bytes) uint8: the messages of every row. Double columns index ``block`` (float64),
-        timestamp columns index ``ints`` (integers)."""
+        timestamp columns index ``stamps``: (rows, columns, 5) varints, see varint5 (computed once for
+        all the templates of a block)."""
         rows = block.shape[0]
         out = np.tile(self.template, (rows, 1))
         if len(self._dbl_cols):
             vals = np.ascontiguousarray(block[:, self._dbl_cols], dtype="<f8")
             out[:, self._dbl_bytes] = vals.view(np.uint8).reshape(rows, -1)
         if len(self._stamp_cols):
-            v5 = varint5(ints[:, self._stamp_cols].ravel()).reshape(rows, len(self._stamp_cols), 5)
-            out[:, self._stamp_bytes] = v5[:, self._stamp_pick, :].reshape(rows, -1)
+            out[:, self._stamp_bytes] = stamps[:, self._stamp_cols, :].reshape(rows, -1)
+        if len(self._bool_cols):
+            out[:, out.shape[1] - len(self._bool_cols) :] = block[:, self._bool_cols] != 0
         return out

@@ -22,6 +22,7 @@ from mcap_ros2.decoder import DecoderFactory
 from .core import Dynamics
 from .mcap_log import LogError, Records
 from .robot import Robot
+from .schemas import JointTorques
 from .simulate import Session, apply_sets, fmu_for, open_log, run_metadata
 
 ROS_JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -69,14 +70,19 @@ def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False
                 continue
             ch, schema = records.schema_of(rec)
             if ch.topic == "/input/tau":
-                msg = json.loads(rec.data)
-                if msg["name"] != names:
-                    unknown = sorted(set(msg["name"]) - set(names))
+                if ch.message_encoding == "protobuf":
+                    m = JointTorques.FromString(rec.data)
+                    got, tau = list(m.name), list(m.tau)
+                else:  # the JSON of logs written before manip.JointTorques
+                    msg = json.loads(rec.data)
+                    got, tau = msg["name"], msg["tau"]
+                if got != names:
+                    unknown = sorted(set(got) - set(names))
                     raise ReplayError(
-                        f"{path}: /input/tau joints {msg['name']} do not match the robot's {names}"
+                        f"{path}: /input/tau joints {got} do not match the robot's {names}"
                         + (f" (unknown: {unknown})" if unknown else "")
                     )
-                inputs.append((rec.log_time, msg["tau"]))
+                inputs.append((rec.log_time, tau))
             elif ch.topic == "/joint_states" and ch.message_encoding == "protobuf":
                 m = JointStates.FromString(rec.data)
                 states.append((rec.log_time, [j.position for j in m.joints], [j.velocity for j in m.joints], None))
@@ -172,7 +178,7 @@ def replay(
     meta = run_metadata(
         robot, session, sets, step, steps * step, f"replay of {Path(log).name} ({interpolate})", None, argv
     )
-    writer = open_log(out, robot, meta, dyn)
+    writer = open_log(out, robot, meta, dyn, step)
     q_rep: list[np.ndarray] = []
     try:
         for k in range(len(rec.state_t_ns)):

@@ -26,7 +26,7 @@ from . import __version__
 from .core import Dynamics, library_path
 from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
 from .fmu_runner import Runner
-from .mcap_log import BackgroundLog, RunLog
+from .mcap_log import POSE_RATE, BackgroundLog, RunLog
 from .profiles import parse as parse_profile
 from .robot import Robot
 from .robots import resolve
@@ -181,12 +181,16 @@ class Session:
         n_log = len(r.log)
         max_qdd, loss, prev_power = 0.0, 0.0, float(vals[3 * n : 4 * n] @ vals[n : 2 * n])
         tau = np.zeros(n)
+        # stuck flags change only at friction events, each of which the FMU logs: read them again only
+        # after a step that logged something (every step when the FMU's logging is off)
+        stuck = np.ctypeslib.as_array(r.stuck_flags()) if writer else None
+        every_step = not r.logging
         ks = range(steps) if quiet or steps < 2000 else tqdm(range(steps), unit="step", leave=False)
         for k in ks:
             t = k * step
             tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
             if writer:
-                writer.log_state(round(t * 1e9), vals, tau, r.stuck_flags())
+                writer.log_state(round(t * 1e9), vals, tau, stuck)
             r.set_tau(tau)
             r.step(step)
             vals = read_outputs()
@@ -197,7 +201,8 @@ class Session:
             prev_power = power
             if on_step:
                 on_step(k, vals)
-            if writer and len(r.log) > n_log:
+            if writer and (len(r.log) > n_log or every_step):
+                r.stuck_flags()  # refills the buffer that ``stuck`` views
                 for rec in r.log[n_log:]:
                     m = EVENT_TIME.match(rec.message)
                     if rec.category == "logEvents" and m:
@@ -206,7 +211,7 @@ class Session:
             if not writer and len(r.log) > 10_000:  # keep memory bounded on long unlogged runs
                 del r.log[:-100]
         if writer:
-            writer.log_state(round(steps * step * 1e9), vals, tau, r.stuck_flags())
+            writer.log_state(round(steps * step * 1e9), vals, tau, stuck)
         return Result(
             writer.path if writer else None,
             steps,
@@ -239,16 +244,26 @@ def run_metadata(
 
 
 def open_log(
-    out: str | Path, robot: Robot, meta: dict[str, str], dyn: Dynamics, background: bool = False
+    out: str | Path,
+    robot: Robot,
+    meta: dict[str, str],
+    dyn: Dynamics,
+    step: float,
+    background: bool = False,
+    pose_rate: float = POSE_RATE,
 ) -> RunLog | BackgroundLog:
-    """The run's log; ``background``: written by a second process (long runs, see BackgroundLog)."""
+    """The run's log; ``background``: written by a second process (long runs, see BackgroundLog).
+    /tf and /tool_pose at most ``pose_rate`` Hz (0: at every communication point), the other channels
+    at every point."""
+    pose_every = max(1, round(1.0 / (pose_rate * step))) if pose_rate > 0 else 1
+    meta = {**meta, "pose_rate": repr(1.0 / (pose_every * step))}
     root = "world"
     link_frames = [j.name or f"link{i + 1}" for i, j in enumerate(robot.joints)]
     if robot.urdf:
         root, link_frames = _urdf_frames(robot)
 
     def make() -> RunLog:
-        return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn)
+        return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn, pose_every=pose_every)
 
     return BackgroundLog(out, robot.n, make) if background else make()
 
@@ -266,6 +281,7 @@ def simulate(
     tolerance: float | None = None,
     log: bool = True,
     argv: list[str] | None = None,
+    pose_rate: float = POSE_RATE,
 ) -> Result:
     sets = dict(sets or {})
     fmu, robot = fmu_for(spec, version)
@@ -278,7 +294,8 @@ def simulate(
     try:
         if log:
             meta = run_metadata(robot, session, sets, step, stop_time, profile, tolerance, argv)
-            writer = open_log(out, robot, meta, dyn, background=round(stop_time / step) >= BACKGROUND_STEPS)
+            long_run = round(stop_time / step) >= BACKGROUND_STEPS
+            writer = open_log(out, robot, meta, dyn, step, background=long_run, pose_rate=pose_rate)
         result = session.run(
             lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, dyn, writer, tolerance, quiet
         )
@@ -295,10 +312,17 @@ def simulate(
 
 def _urdf_frames(robot: Robot) -> tuple[str, list[str]]:
     """The URDF's root link and the child link of each moving joint (the frames Foxglove's URDF layer uses)."""
+    root, frames = _urdf_links(robot.urdf)
+    return root, [frames.get(j.name, j.name) for j in robot.joints]
+
+
+@functools.lru_cache(maxsize=16)
+def _urdf_links(urdf: str) -> tuple[str, dict[str, str]]:
+    """The root link and each joint's child link (parsed once per URDF: a millisecond per run otherwise)."""
     import xml.etree.ElementTree as ET
 
-    root = ET.fromstring(robot.urdf)
+    root = ET.fromstring(urdf)
     child = {j.get("name"): j.find("child").get("link") for j in root.findall("joint")}  # type: ignore[union-attr]
     parents = {j.find("child").get("link") for j in root.findall("joint")}  # type: ignore[union-attr]
     roots = [ln.get("name") for ln in root.findall("link") if ln.get("name") not in parents]
-    return str(roots[0]), [str(child.get(j.name, j.name)) for j in robot.joints]
+    return str(roots[0]), {str(k): str(v) for k, v in child.items()}

@@ -13,10 +13,13 @@ from pathlib import Path
 
 import jsonschema
 import numpy as np
+import pandas as pd
 import pytest
+from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.reader import make_reader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
+from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
 from harness.fmu_runner import Runner
 from harness.mcap_log import JSON_SCHEMAS, PROTO, load
@@ -43,7 +46,9 @@ def rr_log(tmp_path_factory) -> Path:
 
 
 def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
-    schemas, chans, counts = {}, {}, {}
+    """Protobuf messages are decoded with the FileDescriptorSet the file itself carries (as Foxglove
+    does), must leave no byte unparsed, and must equal the decoding with our classes."""
+    schemas, chans, counts, decoders = {}, {}, {}, {}
     with open(rr_log, "rb") as f:
         for rec in StreamReader(f, validate_crcs=True).records:
             if isinstance(rec, Schema):
@@ -55,7 +60,12 @@ def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
                 sch = schemas[ch.schema_id]
                 if ch.message_encoding == "protobuf":
                     assert sch.encoding == "protobuf"
-                    PROTO[sch.name].FromString(rec.data)
+                    if sch.id not in decoders:
+                        decoders[sch.id] = ProtobufDecoderFactory().decoder_for("protobuf", sch)
+                    m = decoders[sch.id](rec.data)
+                    assert len(UnknownFieldSet(m)) == 0, ch.topic
+                    ours = PROTO[sch.name].FromString(rec.data)
+                    assert m.SerializeToString(deterministic=True) == ours.SerializeToString(deterministic=True)
                 else:
                     assert sch.encoding == "jsonschema"
                     jsonschema.validate(json.loads(rec.data), json.loads(JSON_SCHEMAS[sch.name]))
@@ -63,7 +73,8 @@ def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
     with open(rr_log, "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary.statistics.message_count == sum(counts.values())
-    assert counts["/joint_states"] == 2501 and counts["/tf"] == 2501 and counts["/friction_events"] > 0
+    assert counts["/joint_states"] == counts["/joint_friction"] == counts["/energy"] == counts["/input/tau"] == 2501
+    assert counts["/tf"] == counts["/tool_pose"] == 251 and counts["/friction_events"] > 0  # poses at 100 Hz
     # channels appear with their first message: friction events only when there were any
     assert {c.topic for c in chans.values()} >= {
         "/joint_states",
@@ -78,6 +89,9 @@ def test_every_message_decodes_against_its_schema_and_crcs_validate(rr_log):
         "foxglove.FrameTransforms",
         "foxglove.PoseInFrame",
         "foxglove.Log",
+        "manip.JointFriction",
+        "manip.JointTorques",
+        "manip.Energy",
     }
 
 
@@ -85,18 +99,26 @@ def test_round_trip_fmu_outputs_to_mcap_is_exact(rr_log):
     """Run the same FMU again by hand and compare every logged number bitwise."""
     run = load(rr_log)
     fmu, _ = fmu_for("rr", 2)
+
+    def row(r: Runner) -> np.ndarray:
+        energy = [r.get("kinetic_energy"), r.get("potential_energy")]
+        return np.concatenate([*(r.vector(v) for v in ("q", "qd", "qdd", "tau_friction")), r.stuck(), energy])
+
     with Runner(fmu) as r:
         r.initialize(**STICKY)
-        rows = [np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")])]
+        rows = [row(r)]
         for _ in range(2500):
             r.set_tau([0.0, 0.0])
             r.step(1e-3)
-            rows.append(np.concatenate([r.vector("q"), r.vector("qd"), r.vector("qdd"), r.vector("tau_friction")]))
+            rows.append(row(r))
     want = np.array(rows)
     got = np.hstack(
-        [run.array("/joint_states", p) for p in ("q", "qd", "qdd")] + [run.array("/joint_friction", "tau_friction")]
+        [run.array("/joint_states", p) for p in ("q", "qd", "qdd")]
+        + [run.array("/joint_friction", p) for p in ("tau_friction", "stuck")]
+        + [run.frames["/energy"][["kinetic", "potential"]].to_numpy()]
     )
     np.testing.assert_array_equal(got, want)
+    assert 0 < want[:, 8:10].sum() < 2 * 2501  # the stuck flags change during the run
     np.testing.assert_array_equal(run.t, np.round(np.arange(2501) * 1e-3 * 1e9) * 1e-9)
     assert run.metadata["manip"]["robot"] == "rr"
 
@@ -233,7 +255,7 @@ def test_harness_load_gives_dataframes(rr_log):
     df = run.frames["/energy"]
     assert list(df.columns) == ["kinetic", "potential", "total"]
     np.testing.assert_allclose(df["total"], df["kinetic"] + df["potential"], rtol=1e-15)
-    assert run.frames["/tf"].shape[0] == 2501
+    assert run.frames["/tf"].shape[0] == 251
     _ = rr()
 
 
@@ -242,7 +264,8 @@ def test_link_frames_follow_the_lectures_planar_geometry(rr_log):
     l1 (cos q1, sin q1), the tool at l1 (cos q1, sin q1) + l2 (cos q12, sin q12) (l1 = l2 = 1),
     and the tool frame equals the FMU's own tool pose on /tool_pose."""
     run = load(rr_log)
-    tf, q = run.frames["/tf"], run.array("/joint_states", "q")
+    tf = run.frames["/tf"]
+    q = run.frames["/joint_states"].loc[tf.index, ["q[1]", "q[2]"]].to_numpy()
     q1, q12 = q[:, 0], q[:, 0] + q[:, 1]
     np.testing.assert_allclose(tf["theta2.x"], np.cos(q1), atol=1e-12)
     np.testing.assert_allclose(tf["theta2.y"], np.sin(q1), atol=1e-12)
@@ -256,3 +279,40 @@ def test_link_frames_follow_the_lectures_planar_geometry(rr_log):
     for c, p in (("x", "p_tool[1]"), ("y", "p_tool[2]"), ("z", "p_tool[3]"), ("qw", "quat_tool[1]")):
         np.testing.assert_allclose(tf[f"tool.{c}"], pose[p], atol=1e-12)
     assert abs(q[:, 0]).max() > 0.5  # the arm did swing
+
+
+def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch):
+    """A run long enough for the writer process (and its ring of shared blocks to wrap around) logs
+    exactly what the in-process writer logs; the pose channels carry every 10th point (100 Hz at
+    1 ms) and the last one, off that grid here."""
+    import harness.simulate as sim
+
+    steps = sim.BACKGROUND_STEPS + 3
+    args = dict(spec="rr", stop_time=steps * 1e-3, step=1e-3, sets=STICKY, quiet=True)
+    back = load(simulate(**args, out=tmp_path / "back.mcap").out)
+    monkeypatch.setattr(sim, "BACKGROUND_STEPS", 10**9)
+    fore = load(simulate(**args, out=tmp_path / "fore.mcap").out)
+    assert back.channels == fore.channels and back.events == fore.events and len(back.events) > 0
+    for topic, df in fore.frames.items():
+        pd.testing.assert_frame_equal(back.frames[topic], df, check_exact=True)
+    grid = [*range(0, steps + 1, 10), steps]
+    np.testing.assert_array_equal(back.frames["/tf"].index, np.round(np.array(grid) * 1e-3 * 1e9) * 1e-9)
+    np.testing.assert_array_equal(back.frames["/tool_pose"].index, back.frames["/tf"].index)
+    assert back.t.size == steps + 1 and back.metadata["manip"]["pose_rate"] == "100.0"
+    every = load(simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "all.mcap", pose_rate=0).out)
+    assert every.channels["/tf"] == every.channels["/joint_states"] == 51
+
+
+def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    """The writer process exits mid-run: the simulation stops with a LogError naming the log
+    within a few seconds (it does not wait forever for the writer to hand blocks back)."""
+    import harness.mcap_log as ml
+
+    def die(self, block, events=()):  # runs in the writer process
+        os._exit(3)
+
+    monkeypatch.setattr(ml.RunLog, "log_block", die)
+    t0 = time.time()
+    with pytest.raises(ml.LogError, match="writer process"):
+        simulate("rr", 20.0, 1e-3, "zero", tmp_path / "dies.mcap", quiet=True)
+    assert time.time() - t0 < 10.0
