@@ -255,6 +255,8 @@ def open_log(
     """The run's log; ``background``: written by a second process (long runs, see BackgroundLog).
     /tf and /tool_pose at most ``pose_rate`` Hz (0: at every communication point), the other channels
     at every point."""
+    if not pose_rate >= 0.0 or pose_rate == float("inf"):
+        raise ValueError(f"--pose-rate must be a rate in Hz >= 0 (0: every step), got {pose_rate}")
     pose_every = max(1, round(1.0 / (pose_rate * step))) if pose_rate > 0 else 1
     meta = {**meta, "pose_rate": repr(1.0 / (pose_every * step))}
     root = "world"

@@ -301,6 +301,9 @@ def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch):
     assert back.t.size == steps + 1 and back.metadata["manip"]["pose_rate"] == "100.0"
     every = load(simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "all.mcap", pose_rate=0).out)
     assert every.channels["/tf"] == every.channels["/joint_states"] == 51
+    for bad in (-1.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="--pose-rate must be a rate in Hz >= 0"):
+            simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "bad.mcap", pose_rate=bad)
 
 
 def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch):
