@@ -12,7 +12,8 @@ Each scenario runs four ways in the same command:
      torques are held over each step (zero-order hold);
   2. the same, with the torques' derivatives also sent (fmi2SetRealInputDerivatives): the FMU
      extrapolates them linearly over the step, so they no longer jump at communication points;
-  3. the FMU through FMPy (harness.fmu_runner), held torques as in 1, and with derivatives as in 2;
+  3. the FMU through FMPy (harness.fmu_runner), held torques as in 1, and with derivatives as in 2
+     (the torques tabulated before the loop, so that it times the FMI calls);
   4. the reference: Pinocchio ABA + scipy LSODA on the same motion (the torques as continuous
      functions, smooth tanh friction in place of stick-slip, one solve_ivp call).
 Then the floor: the same FMU from C on a motion that needs one CVODE step per communication
