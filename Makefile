@@ -5,9 +5,9 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build
-APT_PACKAGES := cmake libsundials-dev python3-venv
+APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils
 
-.PHONY: all deps venv build fmus demo recordings test test-c test-py test-asan lint bench clean
+.PHONY: all deps venv build fmus demo recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean
 
 all: build
 
@@ -15,6 +15,8 @@ all: build
 deps:
 	@missing=""; \
 	command -v cmake >/dev/null 2>&1 || missing="$$missing cmake"; \
+	command -v curl >/dev/null 2>&1 || missing="$$missing curl"; \
+	command -v xz >/dev/null 2>&1 || missing="$$missing xz-utils"; \
 	[ -f /usr/include/cvode/cvode.h ] || missing="$$missing libsundials-dev"; \
 	$(PYTHON) -c 'import ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
 	if [ -n "$$missing" ]; then \
@@ -66,10 +68,41 @@ test-asan: venv
 	ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	$(PY) -m pytest -q -p no:cacheprovider
 
+# SUNDIALS 7 (the FMU builds with 6.x and 7.x): Debian 13's source of 7.1.1, CVODE alone, static and
+# position-independent, without MPI (Debian 13's own libsundials-dev has MPI on, which the FMU must
+# not need: see fmu_src/CMakeLists.txt), installed in build-sundials7/install.
+SUNDIALS7 := build-sundials7
+SUNDIALS7_TAR := sundials_7.1.1+dfsg1.orig.tar.xz
+SUNDIALS7_URL := http://deb.debian.org/debian/pool/main/s/sundials/$(SUNDIALS7_TAR)
+SUNDIALS7_SHA256 := 8ed409272af77e958d0ac02fd72199d8643063faf2aa61811e5c615d7db5cf8e
+sundials7: $(SUNDIALS7)/install/lib/libsundials_cvode.a
+
+$(SUNDIALS7)/install/lib/libsundials_cvode.a: | deps
+	mkdir -p $(SUNDIALS7)
+	curl -fsSL --retry 3 -o $(SUNDIALS7)/$(SUNDIALS7_TAR) $(SUNDIALS7_URL)
+	echo "$(SUNDIALS7_SHA256)  $(SUNDIALS7)/$(SUNDIALS7_TAR)" | sha256sum -c --quiet
+	tar -xJf $(SUNDIALS7)/$(SUNDIALS7_TAR) -C $(SUNDIALS7)
+	cmake -S $(SUNDIALS7)/sundials-7.1.1 -B $(SUNDIALS7)/build -DCMAKE_BUILD_TYPE=Release \
+	  -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(SUNDIALS7)/install -DBUILD_SHARED_LIBS=OFF -DBUILD_STATIC_LIBS=ON \
+	  -DCMAKE_POSITION_INDEPENDENT_CODE=ON -DENABLE_MPI=OFF -DBUILD_CVODE=ON -DBUILD_ARKODE=OFF \
+	  -DBUILD_CVODES=OFF -DBUILD_IDA=OFF -DBUILD_IDAS=OFF -DBUILD_KINSOL=OFF -DEXAMPLES_ENABLE_C=OFF \
+	  -DEXAMPLES_INSTALL=OFF -DBUILD_FORTRAN_MODULE_INTERFACE=OFF >/dev/null
+	cmake --build $(SUNDIALS7)/build -j 2 >/dev/null
+	cmake --install $(SUNDIALS7)/build >/dev/null
+
+# The core and FMUs built against SUNDIALS 7, and the C and Python tests again over them.
+S7_BUILD := build-s7
+test-sundials7: venv sundials7
+	set -o pipefail; cmake -S fmu_src -B $(S7_BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
+	  -DCMAKE_PREFIX_PATH=$(CURDIR)/$(SUNDIALS7)/install | grep "SUNDIALS"
+	cmake --build $(S7_BUILD) -j 2
+	ctest --test-dir $(S7_BUILD) --output-on-failure
+	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider
+
 lint: venv
 	$(PY) -m ruff check harness tests bench
 
-test: test-c lint test-py test-asan
+test: test-c lint test-py test-asan test-sundials7
 
 # The benchmark compiles Pinocchio header-only against Debian's Eigen.
 bench: venv build
@@ -85,4 +118,4 @@ recordings: build
 	$(PY) -m harness.recordings
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(VENV)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(S7_BUILD) $(SUNDIALS7) $(VENV)

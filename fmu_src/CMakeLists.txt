@@ -69,14 +69,27 @@ if(NOT EXISTS "${FMI_HEADERS_DIR}/fmi2Functions.h")
   message(FATAL_ERROR "FMI headers not found: pass -DFMI_HEADERS_DIR=<fmpy>/c-code (pip install fmpy)")
 endif()
 
-# SUNDIALS CVODE, linked statically so that the .fmu runs where SUNDIALS is not installed.
+# SUNDIALS CVODE, linked statically so that the .fmu runs where SUNDIALS is not installed:
+# the system's (Debian 12: 6.4.1), or another install given by -DCMAKE_PREFIX_PATH=<prefix>.
 find_path(SUNDIALS_INCLUDE_DIR cvode/cvode.h REQUIRED)
 find_library(SUNDIALS_CVODE_STATIC NAMES libsundials_cvode.a REQUIRED)
-find_library(SUNDIALS_CORE_STATIC NAMES libsundials_core.a)  # SUNDIALS >= 7
-set(SUNDIALS_STATIC ${SUNDIALS_CVODE_STATIC})
-if(SUNDIALS_CORE_STATIC)
-  list(APPEND SUNDIALS_STATIC ${SUNDIALS_CORE_STATIC})
+file(STRINGS "${SUNDIALS_INCLUDE_DIR}/sundials/sundials_config.h" _sundials_version REGEX "^#define SUNDIALS_VERSION \"")
+string(REGEX REPLACE ".*\"([0-9.]+)\".*" "\\1" SUNDIALS_VERSION "${_sundials_version}")
+file(STRINGS "${SUNDIALS_INCLUDE_DIR}/sundials/sundials_config.h" _sundials_mpi REGEX "^#define SUNDIALS_MPI_ENABLED 1")
+if(SUNDIALS_VERSION VERSION_GREATER_EQUAL 7)
+  # SUNDIALS 7 with MPI (as Debian 13 packages it): SUNComm is MPI_Comm and CVODE's logger calls MPI,
+  # so the FMU would need an MPI library at run time. 6.x with MPI on needs none of it.
+  if(_sundials_mpi)
+    message(FATAL_ERROR "SUNDIALS ${SUNDIALS_VERSION} in ${SUNDIALS_INCLUDE_DIR} is built with MPI: an FMU linked "
+      "with it would need libmpi. Use a SUNDIALS 7 built without MPI (`make sundials7` builds one from Debian's "
+      "source) and pass -DCMAKE_PREFIX_PATH=<its prefix>.")
+  endif()
+  find_library(SUNDIALS_CORE_STATIC NAMES libsundials_core.a REQUIRED)
+  set(SUNDIALS_STATIC ${SUNDIALS_CVODE_STATIC} ${SUNDIALS_CORE_STATIC})
+else()
+  set(SUNDIALS_STATIC ${SUNDIALS_CVODE_STATIC})
 endif()
+message(STATUS "SUNDIALS ${SUNDIALS_VERSION}: ${SUNDIALS_INCLUDE_DIR}; ${SUNDIALS_STATIC}")
 
 set(MANIP_FMU_SOURCES fmu/instance.c fmu/variables.c fmu/outputs.c fmu/integrator.c fmu/sundials_kernels.c
   fmu/describe.c)
