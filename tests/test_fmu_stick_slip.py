@@ -188,3 +188,29 @@ def test_a_joint_that_creeps_away_from_rest_does_not_chatter(fmus, version):
     assert len(stops) == len(set(stops))  # no joint stopped twice at one instant
     assert np.ptp(out["q"][:, 1]) > 0.05  # joint 2 swings
     r.close()
+
+
+def test_stop_indicators_that_reuse_the_last_right_hand_side_keep_the_accuracy(fmus):
+    """At a step's end the stuck joints' stop indicators take their friction torques from the last
+    right-hand side (CVODE's final Newton iterate) where every stuck joint is farther than 1 % of
+    its static limit from it. The hanging Panda, which holds joints stuck most of the time: nearly
+    every indicator call is served so, and q over 3 s agrees with a run at tolerance 1e-10 as well
+    as a tolerance of 1e-8 allows (4.2e-5 with every indicator computed exactly)."""
+    import ctypes
+
+    from harness.presets import panda
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
+    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
+    params = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}, "friction_model": "stick_slip"}
+    q, stats = {}, {}
+    for tol in (1e-8, 1e-10):
+        _, out, r = simulate(path, 3.0, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=tol, **params)
+        counters = (ctypes.c_long * 11)()  # FMU_STAT_*: 2 root calls, 10 of them served by the last RHS
+        r.fmu.dll.manip_fmu_statistics(ctypes.c_void_p(r.fmu.component), counters)
+        q[tol], stats[tol] = out["q"], list(counters)
+        r.close()
+    roots, reused = stats[1e-8][2], stats[1e-8][10]
+    assert reused > 0.9 * roots > 1000
+    assert np.abs(q[1e-8] - q[1e-10]).max() < 2e-4

@@ -51,6 +51,12 @@ struct fmu_integrator {
     double *state0;      /* q, qd, dir at the step's start (3 n) */
     int restart;
     double t;            /* CVODE's current time */
+    /* The friction torques of the last right-hand side, at time rhs_t in the current mode and inputs
+     * (rhs_valid): the stop indicators at the end of a step reuse them (see roots). */
+    double *rhs_tau_f;
+    double rhs_t;
+    int rhs_valid;
+    long reused;         /* root-function calls served by rhs_tau_f (FMU_STAT_ROOTS_REUSED) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
 
@@ -78,6 +84,7 @@ static int reinit(fmu_instance *fi, double t)
     cvode_counters(cv, v);
     for (int k = 0; k < FMU_NSTATS; ++k) cv->stats[k] += v[k];
     ++cv->stats[FMU_STAT_REINITS];
+    cv->rhs_valid = 0;
     int flag = CVodeReInit(cv->mem, t, cv->y);
     if (flag) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeReInit failed (flag %d) at t = %g", flag, t);
@@ -156,9 +163,40 @@ static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
     const double *x = N_VGetArrayPointer(y);
     double *dx = N_VGetArrayPointer(ydot);
     double *tau_f = fi->scratch + 2 * n;
+    struct fmu_integrator *cv = fi->cv;
+    cv->rhs_valid = 0;
     if (fmu_accelerations(fi, t, x, x + n, dx + n, tau_f)) return 1; /* recoverable: CVODE retries smaller */
     memcpy(dx, x + n, (size_t)n * sizeof(double));
+    if (cv->rhs_tau_f) {
+        memcpy(cv->rhs_tau_f, tau_f, (size_t)n * sizeof(double));
+        cv->rhs_t = t;
+        cv->rhs_valid = 1;
+    }
     return 0;
+}
+
+/* Margin of a stuck joint's stop indicator beyond which the last right-hand side's friction torque
+ * may stand in for the exact one (a fraction of its static limit). */
+#define FMU_REUSE_MARGIN 1e-2
+
+/* At the end of a step CVODE asks for the indicators at (t_n, y_n), right after its Newton iteration
+ * evaluated the right-hand side at (t_n, y') with |y_n - y'| below the iteration's tolerance. A stuck
+ * joint's holding torque changes by far less than 1 % of its static limit between the two (about
+ * 1e-4 N m for |dy| ~ 1e-6), so where every stuck joint is farther than that from its limit, the
+ * indicators have the signs of the last right-hand side's: reuse its friction torques instead of a
+ * locked-ABA pass. CVODE decides on crossings by those signs; the values (off by that 1e-4 at most)
+ * only seed the next root search, whose evaluations inside the step are computed. So is everything
+ * else: another time, a joint near its limit, a new mode or new inputs (re-initialization). */
+static int reuse_rhs_friction(const fmu_instance *fi, double t)
+{
+    const struct fmu_integrator *cv = fi->cv;
+    if (!cv->rhs_valid || cv->rhs_t != t) return 0;
+    for (int i = 0; i < fi->n; ++i) {
+        if (!fi->stuck[i]) continue;
+        const double limit = fi->model->joint[i].friction.static_;
+        if (!(limit - fabs(cv->rhs_tau_f[i]) > FMU_REUSE_MARGIN * limit)) return 0;
+    }
+    return 1;
 }
 
 /* The velocity below which a joint released from rest counts as not yet under way. */
@@ -172,8 +210,12 @@ static int roots(sunrealtype t, N_Vector y, sunrealtype *g, void *user)
     double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
     int nstuck = 0;
     for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
-    if (nstuck && (applied_torque(fi, t, x, tau) ||
-                   manip_stick_slip_solve(fi->model, x, x + n, tau, fi->stuck, fi->dir, qdd, tau_f)))
+    if (nstuck && reuse_rhs_friction(fi, t)) {
+        memcpy(tau_f, fi->cv->rhs_tau_f, (size_t)n * sizeof(double));
+        ++fi->cv->reused;
+    }
+    else if (nstuck && (applied_torque(fi, t, x, tau) ||
+                        manip_stick_slip_solve(fi->model, x, x + n, tau, fi->stuck, fi->dir, qdd, tau_f)))
         return -1;
     manip_stick_slip_indicators(fi->model, fi->stuck, fi->dir, x + n, tau_f, g);
     const double v_start = start_velocity(fi);
@@ -210,6 +252,7 @@ void fmu_integrator_free(fmu_instance *fi)
     free(cv->rootsfound);
     free(cv->mode0);
     free(cv->state0);
+    free(cv->rhs_tau_f);
     free(cv);
     fi->cv = NULL;
 }
@@ -264,7 +307,8 @@ int fmu_integrator_create(fmu_instance *fi)
         cv->rootsfound = calloc((size_t)n, sizeof(int));
         cv->mode0 = calloc(2 * (size_t)n, sizeof(int));
         cv->state0 = calloc(3 * (size_t)n, sizeof(double));
-        if (!cv->rootsfound || !cv->mode0 || !cv->state0) return fail(fi, "allocation", -1);
+        cv->rhs_tau_f = calloc((size_t)n, sizeof(double));
+        if (!cv->rootsfound || !cv->mode0 || !cv->state0 || !cv->rhs_tau_f) return fail(fi, "allocation", -1);
         if ((flag = CVodeRootInit(cv->mem, cv->nroots, roots))) return fail(fi, "CVodeRootInit", flag);
         CVodeSetNoInactiveRootWarn(cv->mem);
     }
@@ -455,4 +499,5 @@ void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS])
     if (!cv) return;
     cvode_counters(cv, out);
     for (int k = 0; k < FMU_NSTATS; ++k) out[k] += cv->stats[k];
+    out[FMU_STAT_ROOTS_REUSED] = cv->reused;
 }
