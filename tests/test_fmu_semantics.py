@@ -239,3 +239,29 @@ def test_a_step_that_fails_after_friction_events_is_undone(fmus):
     r.step(1e-3)  # the instance goes on from the step's start
     assert r.stuck().all() and r.get("friction_events") == 1
     r.close()
+
+
+def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restart(fmus):
+    """The hanging Panda at tolerance 1e-11: at some communication points the held torques jump
+    and CVODE's error test fails down to h = 5e-10 (CV_ERR_FAILURE; before the retry the step was
+    discarded at t = 1.363). Restarted at the step's start, the step goes through. The run
+    converges with the tolerance: q at 1e-11 is closer to q at 1e-10 than q at 1e-9 is."""
+    from harness.robot import Friction
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
+    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
+    q, retries = {}, {}
+    for tol in (1e-9, 1e-10, 1e-11):
+        r = Runner(path)
+        r.initialize(tolerance=tol, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
+        rows = []
+        for k in range(1500):
+            r.set_tau(amp * np.sin(2 * k * H + phase))
+            r.step(H)
+            rows.append(r.vector("q"))
+        q[tol], retries[tol] = np.array(rows), sum("step retried after a restart" in x.message for x in r.log)
+        r.close()
+    assert retries[1e-11] >= 1
+    d_fine, d_coarse = np.abs(q[1e-11] - q[1e-10]).max(), np.abs(q[1e-10] - q[1e-9]).max()
+    assert d_fine < 0.5 * d_coarse and d_fine < 2e-6

@@ -437,9 +437,10 @@ fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
     double *x = N_VGetArrayPointer(cv->y);
-    int flag, events = 0;
+    int flag, events = 0, retried = 0;
     const int events0 = fi->friction_events;
     if (cv->nroots) save_step_start(fi);
+retry:
     if (cv->nroots && check_modes_at_step_start(fi)) return FMU_ERROR;
     if (cv->restart || cv->t != fi->time) {
         memcpy(x, fi->q, (size_t)n * sizeof(double));
@@ -454,6 +455,19 @@ fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
     while (cv->t < t_end) {
         sunrealtype tret = cv->t;
         flag = CVode(cv->mem, t_end, cv->y, &tret, CV_NORMAL);
+        if (flag < 0 && !retried && (flag == CV_ERR_FAILURE || flag == CV_CONV_FAILURE)) {
+            /* CVODE's history runs up to a jump of the held inputs at the step's start: at tight
+             * tolerances its error test can then fail down to the smallest step. Restart it at the
+             * step's start, where its first step sees only the new inputs, and try the step once more. */
+            fmu_log(fi, FMU_OK, LOG_SOLVER, "CVODE failed with %s at t = %.9g in the step [%.9g, %.9g]: "
+                    "step retried after a restart at its start", CVodeGetReturnFlagName(flag), (double)tret,
+                    fi->time, t_end);
+            if (cv->nroots) undo_step(fi, events0);
+            cv->restart = 1;
+            retried = 1;
+            events = 0;
+            goto retry;
+        }
         if (flag < 0) {
             /* roll back to the start of the step; the instance stays usable */
             fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "CVODE failed with %s (flag %d) at t = %.9g in the step "
