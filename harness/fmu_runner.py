@@ -54,6 +54,11 @@ _STEP_CALLS = {
     },
 }
 INTEGRATORS = {"bdf": 0, "adams": 1}
+# manip_fmu_statistics' counters, in the order of config.h's FMU_STAT_*
+STATISTICS = (
+    "steps", "rhs", "roots", "events", "err_fails", "newton_iters", "lu_setups", "jac_evals", "rhs_jac",
+    "reinits", "roots_reused",
+)  # fmt: skip
 
 
 class FMUError(RuntimeError):
@@ -215,6 +220,12 @@ class Runner:
         c, vr, buf = self.fmu.component, self._stuck_vr, self._stuck_buf
         self._check("get_bool", fn(c, vr, n, buf) if self.version == 2 else fn(c, vr, n, buf, n))
         return buf
+
+    def statistics(self) -> dict[str, int]:
+        """The solver's counters (manip_fmu_statistics, exported by the binary beside the FMI calls)."""
+        out = (C.c_long * len(STATISTICS))()
+        self.fmu.dll.manip_fmu_statistics(C.c_void_p(self.fmu.component), out)
+        return dict(zip(STATISTICS, out, strict=True))
 
     def stuck(self) -> np.ndarray:
         return np.array(self.stuck_flags(), dtype=bool)

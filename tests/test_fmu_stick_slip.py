@@ -196,8 +196,6 @@ def test_stop_indicators_that_reuse_the_last_right_hand_side_keep_the_accuracy(f
     its static limit from it. The hanging Panda, which holds joints stuck most of the time: nearly
     every indicator call is served so, and q over 3 s agrees with a run at tolerance 1e-10 as well
     as a tolerance of 1e-8 allows (4.2e-5 with every indicator computed exactly)."""
-    import ctypes
-
     from harness.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
@@ -207,10 +205,8 @@ def test_stop_indicators_that_reuse_the_last_right_hand_side_keep_the_accuracy(f
     q, stats = {}, {}
     for tol in (1e-8, 1e-10):
         _, out, r = simulate(path, 3.0, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=tol, **params)
-        counters = (ctypes.c_long * 11)()  # FMU_STAT_*: 2 root calls, 10 of them served by the last RHS
-        r.fmu.dll.manip_fmu_statistics(ctypes.c_void_p(r.fmu.component), counters)
-        q[tol], stats[tol] = out["q"], list(counters)
+        q[tol], stats[tol] = out["q"], r.statistics()
         r.close()
-    roots, reused = stats[1e-8][2], stats[1e-8][10]
+    roots, reused = stats[1e-8]["roots"], stats[1e-8]["roots_reused"]
     assert reused > 0.9 * roots > 1000
     assert np.abs(q[1e-8] - q[1e-10]).max() < 2e-4

@@ -419,17 +419,20 @@ static void save_step_start(fmu_instance *fi)
     memcpy(cv->mode0 + n, fi->starting, n * sizeof(int));
 }
 
+/* Back to the step's start (q, qd and, with stick-slip, the mode and the event count); CVODE
+ * restarts there. */
 static void undo_step(fmu_instance *fi, int events0)
 {
     struct fmu_integrator *cv = fi->cv;
     const size_t n = (size_t)fi->n;
+    cv->restart = 1;
+    if (!cv->nroots) return; /* q, qd change only at events: they still hold the step's start */
     memcpy(fi->q, cv->state0, n * sizeof(double));
     memcpy(fi->qd, cv->state0 + n, n * sizeof(double));
     memcpy(fi->dir, cv->state0 + 2 * n, n * sizeof(double));
     memcpy(fi->stuck, cv->mode0, n * sizeof(int));
     memcpy(fi->starting, cv->mode0 + n, n * sizeof(int));
     fi->friction_events = events0;
-    cv->restart = 1;
 }
 
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
@@ -462,8 +465,7 @@ retry:
             fmu_log(fi, FMU_OK, LOG_SOLVER, "CVODE failed with %s at t = %.9g in the step [%.9g, %.9g]: "
                     "step retried after a restart at its start", CVodeGetReturnFlagName(flag), (double)tret,
                     fi->time, t_end);
-            if (cv->nroots) undo_step(fi, events0);
-            cv->restart = 1;
+            undo_step(fi, events0);
             retried = 1;
             events = 0;
             goto retry;
@@ -472,8 +474,7 @@ retry:
             /* roll back to the start of the step; the instance stays usable */
             fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "CVODE failed with %s (flag %d) at t = %.9g in the step "
                     "[%.9g, %.9g]: step discarded", CVodeGetReturnFlagName(flag), flag, (double)tret, fi->time, t_end);
-            if (cv->nroots) undo_step(fi, events0);
-            cv->restart = 1;
+            undo_step(fi, events0);
             if (last_time) *last_time = fi->time;
             return FMU_DISCARD;
         }
