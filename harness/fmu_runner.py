@@ -9,10 +9,13 @@ only the ctypes call to each.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes as C
 import shutil
+import signal
 import tempfile
-from collections.abc import Callable, Iterable, Sequence
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,6 +73,32 @@ class LogRecord:
     status: int
     category: str
     message: str
+
+
+@contextlib.contextmanager
+def deferred_interrupts() -> Iterator[list[bool]]:
+    """Ctrl-C while FMI calls run, turned into KeyboardInterrupt where the caller checks the flag
+    (``hit[0]``, between calls). The FMU logs through a ctypes callback, and a KeyboardInterrupt
+    raised inside one is printed and dropped: the interrupt would be lost. Only in the main thread
+    with Python's default handler in place (elsewhere nothing changes); a flag still set at the end
+    raises there."""
+    hit = [False]
+    if threading.current_thread() is not threading.main_thread() or (
+        signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield hit
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        hit[0] = True
+
+    signal.signal(signal.SIGINT, handler)
+    try:
+        yield hit
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    if hit[0]:
+        raise KeyboardInterrupt
 
 
 @dataclass

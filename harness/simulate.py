@@ -25,7 +25,7 @@ from tqdm import tqdm
 from . import __version__
 from .core import Dynamics, library_path
 from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
-from .fmu_runner import Runner
+from .fmu_runner import Runner, deferred_interrupts
 from .mcap_log import POSE_RATE, BackgroundLog, RunLog
 from .profiles import parse as parse_profile
 from .robot import Robot
@@ -186,30 +186,34 @@ class Session:
         stuck = np.ctypeslib.as_array(r.stuck_flags()) if writer else None
         every_step = not r.logging
         ks = range(steps) if quiet or steps < 2000 else tqdm(range(steps), unit="step", leave=False)
-        for k in ks:
-            t = k * step
-            tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
-            if writer:
-                writer.log_state(round(t * 1e9), vals, tau, stuck)
-            r.set_tau(tau)
-            r.step(step)
-            vals = read_outputs()
-            vl = vals.tolist()  # Python floats: cheaper than numpy reductions on n values
-            max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
-            power = sum(map(operator.mul, vl[3 * n : 4 * n], vl[n : 2 * n]))  # friction power tau_f . qd
-            loss += 0.5 * step * (power + prev_power)
-            prev_power = power
-            if on_step:
-                on_step(k, vals)
-            if writer and (len(r.log) > n_log or every_step):
-                r.stuck_flags()  # refills the buffer that ``stuck`` views
-                for rec in r.log[n_log:]:
-                    m = EVENT_TIME.match(rec.message)
-                    if rec.category == "logEvents" and m:
-                        writer.event(round(float(m.group(1)) * 1e9), m.group(2))
-                n_log = len(r.log)
-            if not writer and len(r.log) > 10_000:  # keep memory bounded on long unlogged runs
-                del r.log[:-100]
+        # Ctrl-C becomes KeyboardInterrupt here, between steps: inside the FMU's logger callback it was lost
+        with deferred_interrupts() as interrupted:
+            for k in ks:
+                t = k * step
+                tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
+                if writer:
+                    writer.log_state(round(t * 1e9), vals, tau, stuck)
+                r.set_tau(tau)
+                r.step(step)
+                vals = read_outputs()
+                vl = vals.tolist()  # Python floats: cheaper than numpy reductions on n values
+                max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
+                power = sum(map(operator.mul, vl[3 * n : 4 * n], vl[n : 2 * n]))  # friction power tau_f . qd
+                loss += 0.5 * step * (power + prev_power)
+                prev_power = power
+                if on_step:
+                    on_step(k, vals)
+                if writer and (len(r.log) > n_log or every_step):
+                    r.stuck_flags()  # refills the buffer that ``stuck`` views
+                    for rec in r.log[n_log:]:
+                        m = EVENT_TIME.match(rec.message)
+                        if rec.category == "logEvents" and m:
+                            writer.event(round(float(m.group(1)) * 1e9), m.group(2))
+                    n_log = len(r.log)
+                if not writer and len(r.log) > 10_000:  # keep memory bounded on long unlogged runs
+                    del r.log[:-100]
+                if interrupted[0]:
+                    raise KeyboardInterrupt
         if writer:
             writer.log_state(round(steps * step * 1e9), vals, tau, stuck)
         return Result(

@@ -319,3 +319,23 @@ def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch
     with pytest.raises(ml.LogError, match="writer process"):
         simulate("rr", 20.0, 1e-3, "zero", tmp_path / "dies.mcap", quiet=True)
     assert time.time() - t0 < 10.0
+
+
+def test_ctrl_c_inside_the_fmus_logger_callback_is_not_lost(tmp_path, monkeypatch):
+    """The FMU logs its friction events through a ctypes callback; a KeyboardInterrupt raised in
+    one is printed and dropped. Ctrl-C landing there (here: sent from inside the callback at every
+    message) still stops the run, at the end of that step."""
+    from harness.fmu_runner import Runner
+
+    log2 = Runner._log2
+
+    def interrupted_log2(self, *args):  # type: ignore[no-untyped-def]
+        log2(self, *args)
+        os.kill(os.getpid(), signal.SIGINT)
+        for _ in range(100):  # bytecodes inside the callback, where Python runs the signal handler
+            pass
+
+    monkeypatch.setattr(Runner, "_log2", interrupted_log2)
+    with pytest.raises(KeyboardInterrupt):
+        simulate("rr", 2.5, 1e-3, "zero", tmp_path / "int.mcap", sets=STICKY, quiet=True)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
