@@ -9,9 +9,10 @@ tau_i = A_i sin(2 t + 0.7 i), 1 ms communication steps, tolerance 1e-6, in two s
 
 Each scenario runs four ways in the same command:
   1. the FMU from C: build/fmu_driver (dlopen + FMI 2 calls), with CVODE's counters; the
-     torques are held over each step (zero-order hold);
+     torques are held over each step (zero-order hold), so they jump at every communication
+     point (the FMU corrects CVODE's history for each jump: counter input_jumps);
   2. the same, with the torques' derivatives also sent (fmi2SetRealInputDerivatives): the FMU
-     extrapolates them linearly over the step, so they no longer jump at communication points;
+     extrapolates them linearly over the step, so they barely jump at communication points;
   3. the FMU through FMPy (harness.fmu_runner), held torques as in 1, and with derivatives as in 2
      (the torques tabulated before the loop, so that it times the FMI calls);
   4. the reference: Pinocchio ABA + scipy LSODA on the same motion (the torques as continuous

@@ -13,6 +13,7 @@ from fmpy.validation import validate_fmu
 
 from harness.fmu_runner import FMUError, Runner
 from harness.presets import PRESETS, panda, preset, rr
+from tests.fmu_fixtures import simulate
 
 H = 1e-3
 
@@ -242,26 +243,60 @@ def test_a_step_that_fails_after_friction_events_is_undone(fmus):
 
 
 def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restart(fmus):
-    """The hanging Panda at tolerance 1e-11: at some communication points the held torques jump
-    and CVODE's error test fails down to h = 5e-10 (CV_ERR_FAILURE; before the retry the step was
-    discarded at t = 1.363). Restarted at the step's start, the step goes through. The run
-    converges with the tolerance: q at 1e-11 is closer to q at 1e-10 than q at 1e-9 is."""
+    """The hanging Panda under 20 and 10 N m square waves on joints 2 and 4 at tolerance 1e-12: at
+    two of the switches CVODE's error test fails down to the smallest step (CV_ERR_FAILURE; the
+    correction of its history for the jump is first order, and what is left is too much at 1e-12).
+    Restarted at the step's start, the step goes through. The run converges with the tolerance:
+    q at 1e-12 is closer to q at 1e-11 (9.5e-10) than q at 1e-11 is to q at 1e-10 (8.5e-9)."""
+    from harness.robot import Friction
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
+    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    q, retries = {}, {}
+    for tol in (1e-10, 1e-11, 1e-12):
+        r = Runner(path)
+        r.initialize(tolerance=tol, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
+        rows = []
+        for k in range(1500):
+            tau = np.zeros(7)
+            tau[1], tau[3] = (20.0 if (k // 50) % 2 else -20.0), (10.0 if (k // 30) % 2 else -10.0)
+            r.set_tau(tau)
+            r.step(H)
+            rows.append(r.vector("q"))
+        q[tol], retries[tol] = np.array(rows), sum("step retried after a restart" in x.message for x in r.log)
+        r.close()
+    assert retries[1e-12] >= 1
+    d_fine, d_coarse = np.abs(q[1e-12] - q[1e-11]).max(), np.abs(q[1e-11] - q[1e-10]).max()
+    assert d_fine < 0.5 * d_coarse and d_fine < 1e-8
+
+
+@pytest.mark.parametrize("inputs", ["tau", "wrench"])
+def test_held_inputs_that_jump_are_absorbed_into_cvodes_history(fmus, inputs):
+    """Held inputs jump at every communication point; the FMU adds h (0, M_FF^-1 dtau) to the first
+    derivative in CVODE's history there (dtau = J^T dw for the wrench inputs). The hanging Panda for
+    3 s under held sinusoids, torques or a tool wrench, at tolerance 1e-6: q agrees with a run at
+    1e-10 to 4e-5 (9.2e-4 and 1.1e-3 without the correction), in about 1.1 CVODE steps per
+    communication step (2.3 and 1.5 without), and the correction ran at nearly every point."""
     from harness.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
     path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
     amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
-    q, retries = {}, {}
-    for tol in (1e-9, 1e-10, 1e-11):
-        r = Runner(path)
-        r.initialize(tolerance=tol, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
-        rows = []
-        for k in range(1500):
-            r.set_tau(amp * np.sin(2 * k * H + phase))
-            r.step(H)
-            rows.append(r.vector("q"))
-        q[tol], retries[tol] = np.array(rows), sum("step retried after a restart" in x.message for x in r.log)
+
+    def drive(t: float, r: Runner) -> np.ndarray:
+        if inputs == "tau":
+            return amp * np.sin(2 * t + phase)
+        r.set_values({"f_ext[1]": 8 * np.sin(2 * t), "f_ext[2]": 5 * np.cos(3 * t), "n_ext[3]": 0.5 * np.sin(5 * t)})
+        return np.zeros(7)
+
+    params = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}}
+    q, stats = {}, {}
+    for tol in (1e-6, 1e-10):
+        _, out, r = simulate(path, 3.0, H, tau=drive, tolerance=tol, **params)
+        q[tol], stats[tol] = out["q"], r.statistics()
         r.close()
-    assert retries[1e-11] >= 1
-    d_fine, d_coarse = np.abs(q[1e-11] - q[1e-10]).max(), np.abs(q[1e-10] - q[1e-9]).max()
-    assert d_fine < 0.5 * d_coarse and d_fine < 2e-6
+    assert np.ptp(q[1e-10], axis=0).max() > 1.0  # it swings
+    assert np.abs(q[1e-6] - q[1e-10]).max() < 1e-4
+    s = stats[1e-6]
+    assert s["steps"] < 1.25 * 3000
+    assert s["input_jumps"] > 3000 - s["reinits"] - 30

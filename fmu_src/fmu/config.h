@@ -30,6 +30,7 @@ enum {
     FMU_STAT_RHS_JAC,      /* right-hand-side calls for difference-quotient Jacobians */
     FMU_STAT_REINITS,      /* CVODE re-initializations (events, state restores) */
     FMU_STAT_ROOTS_REUSED, /* root-function calls at a step's end that reused the last right-hand side */
+    FMU_STAT_INPUT_JUMPS,  /* communication points where held inputs jumped: Nordsieck z1 recomputed */
     FMU_NSTATS
 };
 

@@ -7,7 +7,8 @@
  *   qd' = qdd(q, qd, tau + J^T w)   (core: ABA, or the stick-slip solve)
  *
  * Inputs are held over a communication step, or extrapolated linearly when the
- * importer gave their derivatives. CVODE keeps its history across steps and is
+ * importer gave their derivatives; where they jump at a communication point, CVODE's
+ * history takes the new first derivative (absorb_input_jump). CVODE keeps its history across steps and is
  * re-initialized at every friction event, after a saved state is taken or
  * restored, and at initialization. A step that fails is undone: friction events
  * inside it changed the mode, so the mode at the step's start is kept aside.
@@ -21,6 +22,7 @@
  * indicator is g = dir qd + v_start, v_start = 10 x the absolute tolerance.
  */
 #include "instance.h"
+#include "linalg.h"
 #include "sundials_kernels.h"
 
 #include <cvode/cvode.h>
@@ -57,6 +59,13 @@ struct fmu_integrator {
     double rhs_t;
     int rhs_valid;
     long reused;         /* root-function calls served by rhs_tau_f (FMU_STAT_ROOTS_REUSED) */
+    double *u_end;       /* the inputs (tau, f_ext, n_ext) at the last step's end, as that step saw them (n + 6) */
+    long jumps;          /* communication points where the inputs jumped (FMU_STAT_INPUT_JUMPS) */
+    /* M_FF(q_resp), the mass matrix of the joints free in mode stuck_resp, Cholesky-factored (see
+     * torque_response): nfree, their indices, the factor (n x n storage), q_resp, stuck_resp. */
+    int resp_valid, nfree;
+    int *free_index, *stuck_resp;
+    double *M, *L_resp, *q_resp;
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
 
@@ -253,6 +262,12 @@ void fmu_integrator_free(fmu_instance *fi)
     free(cv->mode0);
     free(cv->state0);
     free(cv->rhs_tau_f);
+    free(cv->u_end);
+    free(cv->free_index);
+    free(cv->stuck_resp);
+    free(cv->M);
+    free(cv->L_resp);
+    free(cv->q_resp);
     free(cv);
     fi->cv = NULL;
 }
@@ -302,6 +317,13 @@ int fmu_integrator_create(fmu_instance *fi)
     if ((flag = CVodeSetMaxNumSteps(cv->mem, FMU_MAX_INTERNAL_STEPS))) return fail(fi, "CVodeSetMaxNumSteps", flag);
     if (fi->max_step > 0.0 && (flag = CVodeSetMaxStep(cv->mem, fi->max_step)))
         return fail(fi, "CVodeSetMaxStep", flag);
+    cv->u_end = calloc((size_t)n + 6, sizeof(double));
+    cv->free_index = calloc((size_t)n, sizeof(int));
+    cv->stuck_resp = calloc((size_t)n, sizeof(int));
+    cv->M = calloc((size_t)n * n, sizeof(double));
+    cv->L_resp = calloc((size_t)n * n, sizeof(double));
+    cv->q_resp = calloc((size_t)n, sizeof(double));
+    if (!cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp) return fail(fi, "allocation", -1);
     cv->nroots = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
     if (cv->nroots) {
         cv->rootsfound = calloc((size_t)n, sizeof(int));
@@ -435,6 +457,113 @@ static void undo_step(fmu_instance *fi, int events0)
     fi->friction_events = events0;
 }
 
+/* The inputs tau, f_ext, n_ext (n + 6 values) at t_k + dt, held or extrapolated as in applied_torque. */
+static void input_values(const fmu_instance *fi, double dt, double *u)
+{
+    const int n = fi->n;
+    for (int i = 0; i < n; ++i) u[i] = fi->tau[i] + fi->dtau[i] * dt;
+    for (int r = 0; r < 3; ++r) {
+        u[n + r] = fi->f_ext[r] + fi->df_ext[r] * dt;
+        u[n + 3 + r] = fi->n_ext[r] + fi->dn_ext[r] * dt;
+    }
+}
+
+/* Whether an input jumped at this communication point (held inputs that changed; extrapolated ones
+ * land within O(h^2) of the new values, and the correction of that costs as little). */
+static int inputs_jumped(const fmu_instance *fi)
+{
+    double u[MANIP_MAX_DOF + 6];
+    input_values(fi, 0.0, u);
+    for (int k = 0; k < fi->n + 6; ++k)
+        if (u[k] != fi->cv->u_end[k]) return 1;
+    return 0;
+}
+
+/* How far q may move from where M_FF was factored before torque_response factors it again. */
+#define FMU_RESPONSE_DQ 1e-2
+
+/* dqdd = M_FF(q)^-1 dtau_F on the free joints, 0 on the stuck ones: the change of qdd when the
+ * applied torque changes by dtau at the same state (tau = M qdd + V + G + tau_f, and neither V, G nor a
+ * sliding joint's friction depends on tau; a stuck joint has qdd = 0, and the free ones see M_FF).
+ * M_FF is factored again when the mode changed or q moved more than FMU_RESPONSE_DQ from where it was:
+ * it is used for a correction, to about that relative accuracy. */
+static int torque_response(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    int fresh = cv->resp_valid;
+    for (int i = 0; i < n && fresh; ++i)
+        if (fi->stuck[i] != cv->stuck_resp[i] || fabs(q[i] - cv->q_resp[i]) > FMU_RESPONSE_DQ) fresh = 0;
+    if (!fresh) {
+        cv->resp_valid = 0;
+        if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
+        int nf = 0;
+        for (int i = 0; i < n; ++i)
+            if (!fi->stuck[i]) cv->free_index[nf++] = i;
+        for (int a = 0; a < nf; ++a)
+            for (int b = 0; b < nf; ++b) cv->L_resp[a * nf + b] = cv->M[cv->free_index[a] * n + cv->free_index[b]];
+        if (chol_factor(cv->L_resp, nf, nf)) return -1;
+        cv->nfree = nf;
+        memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
+        memcpy(cv->stuck_resp, fi->stuck, (size_t)n * sizeof(int));
+        cv->resp_valid = 1;
+    }
+    double b[MANIP_MAX_DOF];
+    for (int a = 0; a < cv->nfree; ++a) b[a] = dtau[cv->free_index[a]];
+    chol_solve(cv->L_resp, cv->nfree, cv->nfree, b);
+    for (int i = 0; i < n; ++i) dqdd[i] = 0.0;
+    for (int a = 0; a < cv->nfree; ++a) dqdd[cv->free_index[a]] = b[a];
+    return 0;
+}
+
+/* The jump of the applied torque tau + J(q)^T [f_ext; n_ext] at this communication point: the new
+ * inputs less the last step's at its end. */
+static int torque_jump(fmu_instance *fi, const double *q, double *dtau)
+{
+    const int n = fi->n;
+    double du[MANIP_MAX_DOF + 6];
+    input_values(fi, 0.0, du);
+    int wrench = 0;
+    for (int k = 0; k < n + 6; ++k) du[k] -= fi->cv->u_end[k];
+    for (int i = 0; i < n; ++i) dtau[i] = du[i];
+    for (int k = n; k < n + 6; ++k) wrench |= du[k] != 0.0;
+    if (!wrench) return 0;
+    double *J = fi->scratch + 4 * (size_t)n;
+    if (manip_jacobian(fi->model, q, 0, J)) return -1;
+    for (int i = 0; i < n; ++i)
+        for (int r = 0; r < 3; ++r) dtau[i] += J[r * n + i] * du[n + r] + J[(r + 3) * n + i] * du[n + 3 + r];
+    return 0;
+}
+
+/* Held inputs jump at a communication point, and qdd jumps with them. CVODE's Nordsieck history
+ * z_j = h^j x^(j)(t_n) / j! still holds the old x' = (qd, qdd): the next step's predictor is off by
+ * about h |dqdd|, so its error test fails or cuts the step, at every communication point. A restart
+ * would drop to order 1. Instead the history takes the new first derivative, z_1 += h (0, dqdd) with
+ * dqdd = M_FF^-1 dtau: what stays inconsistent (z_2 and up, O(h^2 |dqdd|), and M_FF's error) the error
+ * test still measures. CVodeGetNonlinearSystemData hands out z_0 and z_1 themselves. */
+static void absorb_input_jump(fmu_instance *fi)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    long nst = 0;
+    CVodeGetNumSteps(cv->mem, &nst);
+    if (nst == 0) return; /* (re)initialized: CVODE's first step starts from f itself */
+    sunrealtype tn, gamma, rl1, h;
+    N_Vector z0, yn, fn, z1;
+    void *user;
+    if (CVodeGetNonlinearSystemData(cv->mem, &tn, &z0, &yn, &fn, &gamma, &rl1, &z1, &user) ||
+        CVodeGetLastStep(cv->mem, &h))
+        return;
+    if (fabs(tn - fi->time) > 1e-12 * (fabs(tn) + fabs(h))) return; /* not at this point: leave it */
+    const double *q = N_VGetArrayPointer(z0);
+    double dtau[MANIP_MAX_DOF], dqdd[MANIP_MAX_DOF];
+    if (torque_jump(fi, q, dtau) || torque_response(fi, q, dtau, dqdd))
+        return; /* could not evaluate: CVODE's own step control copes */
+    double *z = N_VGetArrayPointer(z1);
+    for (int i = 0; i < n; ++i) z[n + i] += h * dqdd[i];
+    ++cv->jumps;
+}
+
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -451,6 +580,8 @@ retry:
         if (reinit(fi, fi->time)) return FMU_ERROR;
         cv->restart = 0;
     }
+    else if (inputs_jumped(fi))
+        absorb_input_jump(fi);
     if ((flag = CVodeSetStopTime(cv->mem, t_end))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeSetStopTime failed (flag %d)", flag);
         return FMU_ERROR;
@@ -501,6 +632,7 @@ retry:
     const double v_start = start_velocity(fi);
     for (int i = 0; i < n; ++i) /* under way: the indicator drops its offset, keeping its sign */
         if (fi->starting[i] && fi->dir[i] * fi->qd[i] > v_start) fi->starting[i] = 0;
+    input_values(fi, t_end - fi->time, cv->u_end); /* for inputs_jumped */
     fi->time = t_end;
     cv->t = t_end;
     if (last_time) *last_time = t_end;
@@ -515,4 +647,5 @@ void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS])
     cvode_counters(cv, out);
     for (int k = 0; k < FMU_NSTATS; ++k) out[k] += cv->stats[k];
     out[FMU_STAT_ROOTS_REUSED] = cv->reused;
+    out[FMU_STAT_INPUT_JUMPS] = cv->jumps;
 }
