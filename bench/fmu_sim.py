@@ -20,7 +20,8 @@ Each scenario runs four ways in the same command:
 Then the floor: the same FMU from C on a motion that needs one CVODE step per communication
 step (no friction, no gravity, 0.01 N m), the fixed cost of a 1 ms co-simulation step.
 
-Runs 1, 2 and the floor are the best of 3. Prints real-time factors, ratios and counters.
+Runs 1, 2, 3 and the floor are the best of REPEATS = 7 (on a noisy machine single runs vary by
+50 %). Prints real-time factors, ratios and counters.
     python bench/fmu_sim.py [--stop 10]
 """
 
@@ -49,7 +50,7 @@ from harness.robot import Friction  # noqa: E402
 from tests.conftest import PANDA_LOCK, panda_urdf  # noqa: E402
 from tests.pin_ref import pin_model_from_urdf  # noqa: E402
 
-H, TOL = 1e-3, 1e-6
+H, TOL, REPEATS = 1e-3, 1e-6, 7
 FRICTION = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05, smooth_velocity=1e-3)
 
 
@@ -61,17 +62,17 @@ class Scenario:
     amp: tuple[float, ...]
 
 
-def best_of_3(cmd: list[str]) -> dict[str, float]:
+def best_of(cmd: list[str]) -> dict[str, float]:
     """The fmu_driver run with the least wall time: its 'name value' pairs."""
     runs = []
-    for _ in range(3):
+    for _ in range(REPEATS):
         out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.split()
         runs.append(dict(zip(out[::2], map(float, out[1::2]), strict=True)))
     return min(runs, key=lambda d: d["wall"])
 
 
 def fmpy_run(r: Runner, sc: Scenario, steps: int, derivatives: bool = False) -> tuple[float, int]:
-    """Best wall time of 3 FMPy runs, and the friction events of the last. The torques (and their
+    """Best wall time of REPEATS FMPy runs, and the friction events of the last. The torques (and their
     derivatives) are tabulated before the loop, as an input table would be: the loop times the FMI
     calls, not numpy evaluating a sinusoid on 7 numbers per step."""
     amp, phase = np.array(sc.amp), 0.7 * np.arange(len(sc.amp))
@@ -83,7 +84,7 @@ def fmpy_run(r: Runner, sc: Scenario, steps: int, derivatives: bool = False) -> 
     arg = 2.0 * t[:, None] + phase
     tau, dtau = list(amp * np.sin(arg)), list(2.0 * amp * np.cos(arg))
     wall = np.inf
-    for _ in range(3):
+    for _ in range(REPEATS):
         r.reset()
         r.initialize(tolerance=TOL, **params)
         t0 = time.perf_counter()
@@ -146,8 +147,8 @@ def main() -> int:
     counters = {}
     for sc in scenarios:
         sets = [f"{vr['gravity[3]']}={sc.gravity_z}", *(f"{vr[f'q0[{i + 1}]']}={v}" for i, v in enumerate(sc.q0))]
-        c = best_of_3(driver(sc.amp, *sets))
-        cd = best_of_3(driver(sc.amp, *sets, "derivatives"))
+        c = best_of(driver(sc.amp, *sets))
+        cd = best_of(driver(sc.amp, *sets, "derivatives"))
         fmpy_wall, events = fmpy_run(r, sc, steps)
         fmpy_d_wall, _ = fmpy_run(r, sc, steps, derivatives=True)
         ref_wall, nfev = reference_run(sc, stop)
@@ -164,7 +165,7 @@ def main() -> int:
             f"{(fmpy_wall - c['wall']) / steps * 1e6:.1f} us per step; friction events {c['events']:.0f} "
             f"(FMPy run: {events})"
         )
-    floor = best_of_3(driver((0.01,) * n, f"{vr['gravity[3]']}=0", f"i{vr['friction_model']}=0"))
+    floor = best_of(driver((0.01,) * n, f"{vr['gravity[3]']}=0", f"i{vr['friction_model']}=0"))
     counters["floor"] = floor
     print(f"{'floor: one CVODE step per step (C)':48s} {floor['wall']:9.4f} {rtf(floor['wall']):12.0f}")
     for name, run in counters.items():
