@@ -45,6 +45,8 @@ _STEP_CALLS = {
     2: {
         "set": ("fmi2SetReal", [_P_VR, C.c_size_t, _P_REAL]),
         "get": ("fmi2GetReal", [_P_VR, C.c_size_t, _P_REAL]),
+        "set_at": ("fmi2SetReal", [_P_VR, C.c_size_t, C.c_void_p]),  # values at an address (a log's row)
+        "get_at": ("fmi2GetReal", [_P_VR, C.c_size_t, C.c_void_p]),
         "do_step": ("fmi2DoStep", [C.c_double, C.c_double, C.c_int]),
         "get_bool": ("fmi2GetBoolean", [_P_VR, C.c_size_t, C.POINTER(C.c_int)]),
         "set_derivatives": ("fmi2SetRealInputDerivatives", [_P_VR, C.c_size_t, C.POINTER(C.c_int), _P_REAL]),
@@ -52,6 +54,8 @@ _STEP_CALLS = {
     3: {
         "set": ("fmi3SetFloat64", [_P_VR, C.c_size_t, _P_REAL, C.c_size_t]),
         "get": ("fmi3GetFloat64", [_P_VR, C.c_size_t, _P_REAL, C.c_size_t]),
+        "set_at": ("fmi3SetFloat64", [_P_VR, C.c_size_t, C.c_void_p, C.c_size_t]),
+        "get_at": ("fmi3GetFloat64", [_P_VR, C.c_size_t, C.c_void_p, C.c_size_t]),
         "do_step": ("fmi3DoStep", [C.c_double, C.c_double, C.c_bool, _P_BOOL, _P_BOOL, _P_BOOL, _P_REAL]),
         "get_bool": ("fmi3GetBoolean", [_P_VR, C.c_size_t, _P_BOOL, C.c_size_t]),
     },
@@ -178,6 +182,18 @@ class Runner:
 
         return read
 
+    def output_reader_at(self, vrs: Sequence[int]) -> Callable[[int], None]:
+        """Like ``output_reader``, but the function writes the values to the memory at the address it is
+        given (a row of harness.log_rows' ring: the outputs go straight into the log, no copy)."""
+        m = len(vrs)
+        vr, fn = (C.c_uint * m)(*vrs), self._calls["get_at"][1]
+
+        def read_into(address: int) -> None:
+            c = self.fmu.component
+            self._check("get_at", fn(c, vr, m, address) if self.version == 2 else fn(c, vr, m, address, m))
+
+        return read_into
+
     # ---- logging ------------------------------------------------------------
     def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
         self.log.append(LogRecord(int(status), category.decode(), message.decode()))
@@ -276,6 +292,13 @@ class Runner:
         c = self.fmu.component
         self._check("set", fn(c, self._tau_vr, n, self._tau_ptr) if self.version == 2 else
                     fn(c, self._tau_vr, n, self._tau_ptr, n))  # fmt: skip
+
+    def set_tau_at(self, address: int) -> None:
+        """``set_tau`` with the n torques read from memory at ``address`` (see harness.log_rows.Rows.commit)."""
+        n, fn = self.n, self._calls["set_at"][1]
+        c = self.fmu.component
+        self._check("set_at", fn(c, self._tau_vr, n, address) if self.version == 2 else
+                    fn(c, self._tau_vr, n, address, n))  # fmt: skip
 
     def set_tau_derivatives(self, dtau: Sequence[float] | np.ndarray) -> None:
         """d tau / dt at the current communication point (FMI 2 only): the FMU extrapolates the torques

@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import struct
 import zlib
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -75,7 +75,8 @@ class LogError(ValueError):
 
 
 class RunLog:
-    """Writer for one run. Call ``step`` once per communication point, ``event`` for friction events."""
+    """Writer for one run: ``log_block`` for blocks of communication points (harness.log_rows), ``event``
+    for friction events, ``recorded`` and ``metadata``."""
 
     def __init__(
         self,
@@ -89,7 +90,7 @@ class RunLog:
         pose_every: int = 1,
     ) -> None:
         self.path = Path(path)
-        self.dyn = dyn  # harness.core.Dynamics: the link frames of log_state
+        self.dyn = dyn  # harness.core.Dynamics: the link frames of log_block
         self.pose_every = max(1, int(pose_every))  # /tf and /tool_pose at every pose_every-th point, and the last
         self._pose_last: tuple[int, bytes, bytes] | None = None  # the last row's poses when off the grid
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -217,17 +218,6 @@ class RunLog:
 
     def _json(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         self.ch[topic].log(json.dumps(msg).encode(), log_time=t_ns)
-
-    def log_state(self, t_ns: int, vals: Sequence[float], tau: Sequence[float], stuck: Sequence[bool]) -> None:
-        """One communication point: the FMU's output vector (q, qd, qdd, tau_f, p_tool, quat_tool,
-        kinetic, potential), the torque applied from t on and the stuck flags."""
-        n = len(self.names)
-        row = np.empty((1, self._width))
-        row[0, 0] = t_ns
-        row[0, 1 : 4 * n + 10] = vals
-        row[0, 4 * n + 10 : 5 * n + 10] = tau
-        row[0, 5 * n + 10 :] = stuck
-        self.log_block(row)
 
     def log_block(self, block: np.ndarray, events: Sequence[tuple[int, int, str]] = ()) -> None:
         """Many communication points (rows laid out as in _templates, without the poses). ``events``:
@@ -525,179 +515,3 @@ def info(path: str | Path) -> str:
     lines.append("  metadata:")
     lines += [f"    {k}: {v if len(v) < 200 else v[:200] + '...'}" for k, v in meta.items()]
     return "\n".join(lines)
-
-
-# ---- writing from a second process ------------------------------------------------
-
-BLOCK = 100  # communication points per block handed to the writer process
-SLOTS = 16  # blocks in the shared ring: the simulation waits only when the writer is this far behind
-WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
-
-
-def _writer_main(
-    conn: Any,
-    ready: Any,
-    sent: Any,
-    free: Any,
-    ring: np.ndarray,
-    make: Callable[[], RunLog],
-    parent_ends: tuple[Any, ...],
-) -> None:
-    """The writer process: open the log, then turn blocks of raw numbers (rows of the shared ring) into
-    messages until told to close, or until the simulation process disappears (the log is then still
-    finished). Each processed slot is handed back through ``free``.
-
-    The writer waits on the semaphore ``sent``, not on the pipe: a pipe write wakes its reader
-    synchronously, and Linux then runs the reader on the writing CPU, so the simulation would stop
-    while a block is written (measured: 0.5 ms per block). A semaphore's wake-up goes to the idle CPU."""
-    for end in parent_ends:  # the parent's pipe ends, inherited by fork: without closing them no EOF
-        end.close()  # would ever arrive when the parent dies
-    try:
-        log = make()
-    except Exception as e:
-        ready.send(f"{type(e).__name__}: {e}")
-        return
-    ready.send("")
-    try:
-        while True:
-            # a message is in the pipe once ``sent`` is released; without one for a while, poll the pipe:
-            # readable with nothing sent means the simulation's end was closed (it exited or died)
-            if not sent.acquire(timeout=WRITER_POLL) and not conn.poll():
-                continue
-            try:
-                msg = conn.recv()
-            except (EOFError, OSError):
-                break
-            kind = msg[0]
-            if kind == "block":
-                _, slot, rows, events = msg
-                log.log_block(ring[slot, :rows], events)
-                free.release()
-            elif kind == "recorded":
-                log.recorded(*msg[1:])
-            elif kind == "metadata":
-                log.metadata(msg[1], msg[2])
-            elif kind == "close":
-                break
-    finally:
-        log.close()
-        ready.send("closed")  # the file is complete: the parent need not wait for this process to exit
-
-
-class BackgroundLog:
-    """A RunLog written by a forked process. The simulation loop copies each step's numbers into a
-    row of a ring of blocks in shared memory (about a microsecond) and, per full block, sends the
-    writer a few bytes naming it; the writer serializes and writes on the other core and hands the
-    block back. Events travel with their block and keep their place among the states."""
-
-    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
-        import mmap
-        import multiprocessing as mp
-
-        self.path = Path(path)
-        self.n = n
-        try:  # a path that cannot be written fails here, before the simulation starts
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.path.open("wb").close()
-        except OSError as e:
-            raise LogError(f"{self.path}: cannot open the log: {e.strerror or e}") from None
-        width = 1 + (4 * n + 9) + 2 * n
-        self._mem = mmap.mmap(-1, SLOTS * BLOCK * width * 8)  # anonymous, MAP_SHARED: shared after the fork
-        self._ring = np.frombuffer(self._mem, dtype=np.float64).reshape(SLOTS, BLOCK, width)
-        # fork before anything opens the writer: the child builds the RunLog (and its Rust writer) itself,
-        # while the simulation starts; its "ready" (or its error) is read at the first block
-        ctx = mp.get_context("fork")
-        recv, self._conn = ctx.Pipe(duplex=False)
-        self._ready, ready_send = ctx.Pipe(duplex=False)
-        self._free = ctx.Semaphore(SLOTS - 1)  # the slot being filled is taken
-        self._sent = ctx.Semaphore(0)  # one per message in the pipe (see _writer_main)
-        self._proc: Any = ctx.Process(
-            target=_writer_main,
-            args=(recv, ready_send, self._sent, self._free, self._ring, make, (self._conn, self._ready)),
-            daemon=True,
-        )
-        self._proc.start()
-        recv.close()
-        ready_send.close()
-        self._started = False
-        self._slot = 0
-        self._buf = self._ring[0]
-        self._k = 0
-        self._events: list[tuple[int, int, str]] = []  # (row in the block, t_ns, message)
-
-    def _check_ready(self) -> None:
-        """Raise the writer's startup error, if any (waits for its ready message once)."""
-        if self._started:
-            return
-        try:
-            err = self._ready.recv()
-        except EOFError:
-            err = "the writer process exited"
-        self._started = True
-        if err:
-            self._ready.close()
-            self._proc.join()
-            self._proc = None
-            raise LogError(f"{self.path}: cannot open the log: {err}")
-
-    def _send(self, msg: tuple[Any, ...]) -> None:
-        self._check_ready()
-        try:
-            self._conn.send(msg)
-        except OSError:  # the writer's end is closed: it died
-            self._proc.join(1.0)
-            raise LogError(f"{self.path}: the log writer process died (exit code {self._proc.exitcode})") from None
-        self._sent.release()
-
-    def log_state(self, t_ns: int, vals: Sequence[float], tau: Sequence[float], stuck: Sequence[bool]) -> None:
-        n, row = self.n, self._buf[self._k]
-        w = 4 * n + 9  # the FMU output vector: q, qd, qdd, tau_f, p_tool, quat_tool, kinetic, potential
-        row[0] = t_ns
-        row[1 : 1 + w] = vals
-        row[1 + w : 1 + w + n] = tau
-        row[1 + w + n :] = stuck
-        self._k += 1
-        if self._k == BLOCK:
-            self._send_block()
-
-    def _send_block(self) -> None:
-        if not (self._k or self._events):
-            return
-        self._send(("block", self._slot, self._k, self._events))
-        self._k, self._events = 0, []
-        self._slot = (self._slot + 1) % SLOTS
-        while not self._free.acquire(timeout=WRITER_POLL):  # the next slot, once the writer has handed it back
-            if not self._proc.is_alive():
-                raise LogError(f"{self.path}: the log writer process died (exit code {self._proc.exitcode})")
-        self._buf = self._ring[self._slot]
-
-    def event(self, t_ns: int, message: str) -> None:
-        """A friction event after the last logged state: it travels with its block."""
-        self._events.append((self._k - 1, t_ns, message))
-
-    def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
-        self._send_block()
-        self._send(("recorded", t_ns, list(q), list(qd), list(effort)))
-
-    def metadata(self, name: str, data: dict[str, str]) -> None:
-        self._send_block()
-        self._send(("metadata", name, data))
-
-    def close(self) -> None:
-        if self._proc is None:
-            return
-        closed = ""
-        try:
-            self._send_block()
-            self._send(("close",))
-        finally:
-            self._conn.close()
-            proc, self._proc = self._proc, None
-            if proc is not None:  # None: the startup error was raised, the process is gone
-                try:  # "closed" once the file is complete; the exiting process is reaped later
-                    closed = self._ready.recv()
-                except (EOFError, OSError):
-                    proc.join()
-                self._ready.close()
-        if proc is not None and closed != "closed":
-            raise LogError(f"{self.path}: the log writer process failed (exit code {proc.exitcode})")

@@ -26,7 +26,8 @@ from . import __version__
 from .core import Dynamics, library_path
 from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
 from .fmu_runner import Runner, deferred_interrupts
-from .mcap_log import POSE_RATE, BackgroundLog, RunLog
+from .log_rows import BackgroundLog, ForegroundLog, Rows
+from .mcap_log import POSE_RATE, RunLog
 from .profiles import parse as parse_profile
 from .robot import Robot
 from .robots import resolve
@@ -146,11 +147,13 @@ class Session:
         self.runner = Runner(self.fmu)
         self.version = self.runner.version
         n = self.n = self.runner.n
-        self.read_outputs = self.runner.output_reader(self.runner.vrs([
+        outputs = self.runner.vrs([
             *(f"{b}[{i + 1}]" for b in ("q", "qd", "qdd", "tau_friction") for i in range(n)),
             "p_tool[1]", "p_tool[2]", "p_tool[3]", *(f"quat_tool[{k}]" for k in range(1, 5)),
             "kinetic_energy", "potential_energy",
-        ]))  # fmt: skip
+        ])  # fmt: skip
+        self.read_outputs = self.runner.output_reader(outputs)
+        self.read_outputs_into = self.runner.output_reader_at(outputs)  # straight into a log's row
         self.used = False
         self.sha256 = hashlib.sha256(self.fmu.read_bytes()).hexdigest()
 
@@ -164,26 +167,29 @@ class Session:
         step: float,
         sets: dict[str, float | str],
         dyn: Dynamics,
-        writer: RunLog | BackgroundLog | None = None,
+        writer: Rows | None = None,
         tolerance: float | None = None,
         quiet: bool = True,
         on_step: Callable[[int, np.ndarray], None] | None = None,
     ) -> Result:
         """Initialize with ``sets`` and run ``steps`` steps; tau_source(k, t_k, q, qd) gives the torque held
-        over [t_k, t_k + h]. Logged: the state at every t_k with the torque applied from t_k (ZOH)."""
-        r, n, read_outputs = self.runner, self.n, self.read_outputs
+        over [t_k, t_k + h]. Logged: the state at every t_k with the torque applied from t_k (ZOH). With a
+        writer the outputs are read into its rows and the torque set from there; ``vals`` (also what
+        ``on_step`` gets) is then a view that the writer reuses later: copy what you keep."""
+        r, n, read_outputs, read_into = self.runner, self.n, self.read_outputs, self.read_outputs_into
         if self.used:
             r.reset()
         self.used = True
         t0 = time.perf_counter()
         r.initialize(tolerance=tolerance, **sets)
-        vals = read_outputs()
+        vals = writer.read_outputs(read_into) if writer else read_outputs()
         n_log = len(r.log)
         max_qdd, loss, prev_power = 0.0, 0.0, float(vals[3 * n : 4 * n] @ vals[n : 2 * n])
         tau = np.zeros(n)
         # stuck flags change only at friction events, each of which the FMU logs: read them again only
         # after a step that logged something (every step when the FMU's logging is off)
-        stuck = np.ctypeslib.as_array(r.stuck_flags()) if writer else None
+        if writer:
+            writer.stuck(r.stuck_flags())
         every_step = not r.logging
         ks = range(steps) if quiet or steps < 2000 else tqdm(range(steps), unit="step", leave=False)
         # Ctrl-C becomes KeyboardInterrupt here, between steps: inside the FMU's logger callback it was lost
@@ -192,10 +198,11 @@ class Session:
                 t = k * step
                 tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
                 if writer:
-                    writer.log_state(round(t * 1e9), vals, tau, stuck)
-                r.set_tau(tau)
+                    r.set_tau_at(writer.commit(round(t * 1e9), tau))
+                else:
+                    r.set_tau(tau)
                 r.step(step)
-                vals = read_outputs()
+                vals = writer.read_outputs(read_into) if writer else read_outputs()
                 vl = vals.tolist()  # Python floats: cheaper than numpy reductions on n values
                 max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
                 power = sum(map(operator.mul, vl[3 * n : 4 * n], vl[n : 2 * n]))  # friction power tau_f . qd
@@ -204,7 +211,7 @@ class Session:
                 if on_step:
                     on_step(k, vals)
                 if writer and (len(r.log) > n_log or every_step):
-                    r.stuck_flags()  # refills the buffer that ``stuck`` views
+                    writer.stuck(r.stuck_flags())
                     for rec in r.log[n_log:]:
                         m = EVENT_TIME.match(rec.message)
                         if rec.category == "logEvents" and m:
@@ -215,7 +222,7 @@ class Session:
                 if interrupted[0]:
                     raise KeyboardInterrupt
         if writer:
-            writer.log_state(round(steps * step * 1e9), vals, tau, stuck)
+            writer.commit(round(steps * step * 1e9), tau)
         return Result(
             writer.path if writer else None,
             steps,
@@ -255,7 +262,7 @@ def open_log(
     step: float,
     background: bool = False,
     pose_rate: float = POSE_RATE,
-) -> RunLog | BackgroundLog:
+) -> Rows:
     """The run's log; ``background``: written by a second process (long runs, see BackgroundLog).
     /tf and /tool_pose at most ``pose_rate`` Hz (0: at every communication point), the other channels
     at every point."""
@@ -271,7 +278,7 @@ def open_log(
     def make() -> RunLog:
         return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn, pose_every=pose_every)
 
-    return BackgroundLog(out, robot.n, make) if background else make()
+    return BackgroundLog(out, robot.n, make) if background else ForegroundLog(make(), robot.n)
 
 
 def simulate(

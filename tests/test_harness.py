@@ -283,18 +283,24 @@ def test_link_frames_follow_the_lectures_planar_geometry(rr_log):
 
 def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch):
     """A run long enough for the writer process (and its ring of shared blocks to wrap around) logs
-    exactly what the in-process writer logs; the pose channels carry every 10th point (100 Hz at
+    exactly what the in-process writer logs, also when a block's events do not fit beside it in
+    shared memory and go through the pipe; the pose channels carry every 10th point (100 Hz at
     1 ms) and the last one, off that grid here."""
+    import harness.log_rows as rows
     import harness.simulate as sim
 
     steps = sim.BACKGROUND_STEPS + 3
     args = dict(spec="rr", stop_time=steps * 1e-3, step=1e-3, sets=STICKY, quiet=True)
     back = load(simulate(**args, out=tmp_path / "back.mcap").out)
+    monkeypatch.setattr(rows, "PAYLOAD", 16)  # every block with an event or a stuck change: the pipe
+    piped = load(simulate(**args, out=tmp_path / "piped.mcap").out)
     monkeypatch.setattr(sim, "BACKGROUND_STEPS", 10**9)
     fore = load(simulate(**args, out=tmp_path / "fore.mcap").out)
     assert back.channels == fore.channels and back.events == fore.events and len(back.events) > 0
+    assert piped.channels == fore.channels and piped.events == fore.events
     for topic, df in fore.frames.items():
         pd.testing.assert_frame_equal(back.frames[topic], df, check_exact=True)
+        pd.testing.assert_frame_equal(piped.frames[topic], df, check_exact=True)
     grid = [*range(0, steps + 1, 10), steps]
     np.testing.assert_array_equal(back.frames["/tf"].index, np.round(np.array(grid) * 1e-3 * 1e9) * 1e-9)
     np.testing.assert_array_equal(back.frames["/tool_pose"].index, back.frames["/tf"].index)
@@ -318,6 +324,20 @@ def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch
     t0 = time.time()
     with pytest.raises(ml.LogError, match="writer process"):
         simulate("rr", 20.0, 1e-3, "zero", tmp_path / "dies.mcap", quiet=True)
+    assert time.time() - t0 < 10.0
+
+
+def test_a_writer_process_that_never_finishes_the_file_is_an_error_not_a_hang(tmp_path, monkeypatch):
+    """The writer process hangs while closing the file: simulate stops with a LogError once
+    CLOSE_TIMEOUT has passed (here 1 s), and the writer is killed."""
+    import harness.log_rows as rows
+    import harness.mcap_log as ml
+
+    monkeypatch.setattr(ml.RunLog, "close", lambda self: time.sleep(3600))  # runs in the writer process
+    monkeypatch.setattr(rows, "CLOSE_TIMEOUT", 1.0)
+    t0 = time.time()
+    with pytest.raises(ml.LogError, match=r"writer process failed \(no answer within 1 s\)"):
+        simulate("rr", 6.0, 1e-3, "zero", tmp_path / "hangs.mcap", quiet=True)
     assert time.time() - t0 < 10.0
 
 
