@@ -1,5 +1,5 @@
 """MCAP logging overhead: Panda for 10 s at 1 ms through `harness.simulate`, with and without
-the log, in the same command (15 of each, alternating; best, median, and the median of the
+the log, in the same command (REPEATS = 25 of each, alternating; best, median, and the median of the
 ratios of back-to-back pairs, which cancels the machine's slow drifts). The time is the whole
 `simulate` call: for the logged run it includes opening the log and waiting for the writer
 process to finish the file. Prints wall times, the overhead, the CPU time of the writer process
@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT))
 
 from harness.simulate import simulate  # noqa: E402
 
-STOP, H, INPUT, REPEATS = 10.0, 1e-3, "sine:2:0.5", 15
+STOP, H, INPUT, REPEATS = 10.0, 1e-3, "sine:2:0.5", 25
 
 
 def children_cpu() -> float:
