@@ -25,7 +25,10 @@ The spec:
 Runs are named by a hash of their settings, so re-running the same command skips the
 finished ones. Each worker receives the FMU archive once, extracts it once and keeps one
 instance, reset between runs. Results reach DIR/results/<id>.json as they come;
-DIR/summary.parquet (one row per run) is written at the end, and also on Ctrl-C.
+DIR/summary.parquet (one row per run) is written at the end, and also on Ctrl-C. A row holds the
+run's settings, q_final[i], qd_final[i], max_abs_qdd, friction_energy_loss and input_work (integrals
+of tau_f . qd and tau . qd, trapezoid rule), energy_initial and energy_final (kinetic + potential:
+their change is input_work - friction_energy_loss), friction_events, the times and the status.
 """
 
 from __future__ import annotations
@@ -212,6 +215,7 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
                 dyn,
                 writer,
                 run.tolerance,
+                summary=True,
             )
         finally:
             if writer:
@@ -222,6 +226,9 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
             {
                 "max_abs_qdd": res.max_abs_qdd,
                 "friction_energy_loss": res.friction_loss,
+                "input_work": res.input_work,
+                "energy_initial": res.energy[0],
+                "energy_final": res.energy[1],
                 "friction_events": res.events,
                 "fmu_wall_s": res.wall,
                 "status": "ok",

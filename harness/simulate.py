@@ -10,13 +10,13 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import operator
 import re
 import shlex
 import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from operator import mul
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +46,11 @@ class Result:
     events: int
     q: np.ndarray  # final state
     qd: np.ndarray
-    max_abs_qdd: float = 0.0
-    friction_loss: float = 0.0  # energy dissipated by friction, integral of tau_f . qd dt (trapezoid)
+    energy: tuple[float, float] = (0.0, 0.0)  # kinetic + potential at the start and at the end
+    # with summary=True (batch), else None:
+    max_abs_qdd: float | None = None
+    friction_loss: float | None = None  # energy dissipated by friction, integral of tau_f . qd dt (trapezoid)
+    input_work: float | None = None  # work of the applied torques, integral of tau . qd dt (tau held, trapezoid)
 
 
 def fmu_for(
@@ -171,11 +174,14 @@ class Session:
         tolerance: float | None = None,
         quiet: bool = True,
         on_step: Callable[[int, np.ndarray], None] | None = None,
+        summary: bool = False,
     ) -> Result:
         """Initialize with ``sets`` and run ``steps`` steps; tau_source(k, t_k, q, qd) gives the torque held
         over [t_k, t_k + h]. Logged: the state at every t_k with the torque applied from t_k (ZOH). With a
         writer the outputs are read into its rows and the torque set from there; ``vals`` (also what
-        ``on_step`` gets) is then a view that the writer reuses later: copy what you keep."""
+        ``on_step`` gets) is then a view that the writer reuses later: copy what you keep. ``summary``:
+        also track max |qdd| and integrate the input work and the friction loss, per step in Python (batch
+        summaries); otherwise Python adds nothing per step but the FMI calls, the input and the log."""
         r, n, read_outputs, read_into = self.runner, self.n, self.read_outputs, self.read_outputs_into
         if self.used:
             r.reset()
@@ -184,7 +190,8 @@ class Session:
         r.initialize(tolerance=tolerance, **sets)
         vals = writer.read_outputs(read_into) if writer else read_outputs()
         n_log = len(r.log)
-        max_qdd, loss, prev_power = 0.0, 0.0, float(vals[3 * n : 4 * n] @ vals[n : 2 * n])
+        energy0 = float(vals[4 * n + 7] + vals[4 * n + 8])
+        max_qdd = loss = work = 0.0
         tau = np.zeros(n)
         # stuck flags change only at friction events, each of which the FMU logs: read them again only
         # after a step that logged something (every step when the FMU's logging is off)
@@ -197,17 +204,22 @@ class Session:
             for k in ks:
                 t = k * step
                 tau = tau_source(k, t, vals[:n], vals[n : 2 * n])
+                if summary:
+                    vl0, tl = vals.tolist(), list(tau)
                 if writer:
                     r.set_tau_at(writer.commit(round(t * 1e9), tau))
                 else:
                     r.set_tau(tau)
                 r.step(step)
                 vals = writer.read_outputs(read_into) if writer else read_outputs()
-                vl = vals.tolist()  # Python floats: cheaper than numpy reductions on n values
-                max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
-                power = sum(map(operator.mul, vl[3 * n : 4 * n], vl[n : 2 * n]))  # friction power tau_f . qd
-                loss += 0.5 * step * (power + prev_power)
-                prev_power = power
+                if summary:  # Python floats: cheaper than numpy reductions on n values
+                    vl = vals.tolist()
+                    max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
+                    qd0, qd1 = vl0[n : 2 * n], vl[n : 2 * n]
+                    loss += (
+                        0.5 * step * (sum(map(mul, vl0[3 * n : 4 * n], qd0)) + sum(map(mul, vl[3 * n : 4 * n], qd1)))
+                    )
+                    work += 0.5 * step * (sum(map(mul, tl, qd0)) + sum(map(mul, tl, qd1)))
                 if on_step:
                     on_step(k, vals)
                 if writer and (len(r.log) > n_log or every_step):
@@ -230,8 +242,8 @@ class Session:
             int(r.get("friction_events")),
             vals[:n].copy(),
             vals[n : 2 * n].copy(),
-            max_qdd,
-            loss,
+            (energy0, float(vals[4 * n + 7] + vals[4 * n + 8])),
+            *((max_qdd, loss, work) if summary else (None, None, None)),
         )
 
 

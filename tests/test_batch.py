@@ -65,6 +65,21 @@ def test_spec_expands_grid_monte_carlo_and_inputs(serial):
     assert masses.min() >= 0.5 and masses.max() <= 2.0 and len(set(masses)) == 5  # seeded: 5 distinct samples
 
 
+def test_every_summary_row_balances_energy(serial):
+    """Conservation of energy, dE/dt = tau . qd - tau_f . qd: for every run of the spec (stick-slip,
+    Monte Carlo masses, sines and constants), the change of kinetic + potential energy between the
+    FMU's first and last outputs equals the input work less the friction loss that the harness
+    integrated from the FMU's qd and tau_f (trapezoid rule, tau held). Measured: within 5.9e-6 J,
+    4.8e-5 of the run's largest term (the rule's O(h^2) error at h = 1 ms, with CVODE at 1e-6)."""
+    _, df = serial
+    ok = df[df.status == "ok"]
+    assert len(ok) == 50 and (ok.friction_energy_loss > 0.01).sum() > 20 and ok.input_work.abs().max() > 0.1
+    residual = (ok.energy_final - ok.energy_initial) - (ok.input_work - ok.friction_energy_loss)
+    scale = ok[["energy_initial", "input_work", "friction_energy_loss"]].abs().max(axis=1)
+    assert residual.abs().max() < 2e-5 and (residual.abs() / scale).max() < 2e-4
+    assert (ok.friction_energy_loss >= 0).all() and (ok.max_abs_qdd > 0).all()
+
+
 def test_local_cluster_of_two_workers_equals_serial_bitwise(serial, tmp_path):
     spec, df = serial
     dist = run_batch(spec, tmp_path / "out", workers=2, quiet=True)
