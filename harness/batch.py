@@ -33,6 +33,7 @@ their change is input_work - friction_energy_loss), friction_events, the times a
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -196,7 +197,7 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
         session, robot = _session(fmu_bytes, sha)
         numeric = {k: float(v) for k, v in run.params.items() if k not in ("friction_model", "integrator")}
         model = apply_sets(robot, numeric)
-        dyn = Dynamics(model)
+        dyn = functools.cache(lambda: Dynamics(model))  # the core model, built only when needed (logs, controllers)
         q0 = np.array([float(run.params.get(f"q0[{i + 1}]", model.q0[i] if model.q0 else 0.0)) for i in range(robot.n)])
         tau_of = parse_profile(run.input, dyn, q0, run.stop_time)
         writer = None
@@ -205,14 +206,13 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
             meta = run_metadata(
                 robot, session, run.params, run.step, run.stop_time, run.input, run.tolerance, ["manip", "batch"]
             )
-            writer = open_log(tmp, robot, meta, dyn, run.step)
+            writer = open_log(tmp, robot, meta, dyn(), run.step)
         try:
             res = session.run(
                 lambda k, t, q, qd: tau_of(t, q, qd),
                 round(run.stop_time / run.step),
                 run.step,
                 dict(run.params),
-                dyn,
                 writer,
                 run.tolerance,
                 summary=True,

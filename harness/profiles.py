@@ -51,8 +51,10 @@ def _float(text: str, what: str) -> float:
         raise ProfileError(f"{what}: expected a number, got {text!r}") from None
 
 
-def parse(spec: str, dyn: Dynamics, q0: np.ndarray, stop_time: float) -> Profile:
-    n = dyn.n
+def parse(spec: str, model: Callable[[], Dynamics], q0: np.ndarray, stop_time: float) -> Profile:
+    """The profile ``spec`` for a robot starting at q0; ``model()`` gives the core model, asked for only by
+    the controllers (pd, ct)."""
+    n = len(q0)
     kind, _, rest = spec.partition(":")
     args = rest.split(":") if rest else []
     if spec.endswith(".csv") and kind != "csv":
@@ -92,6 +94,7 @@ def parse(spec: str, dyn: Dynamics, q0: np.ndarray, stop_time: float) -> Profile
         target = _values(args[0], n, "pd target")
         kp = _float(args[1], "kp") if len(args) > 1 else 100.0
         kd = _float(args[2], "kd") if len(args) > 2 else 2.0 * math.sqrt(kp)
+        dyn = model()
         return lambda t, q, qd: dyn.gravity(q) + kp * (target - q) - kd * qd
     if kind == "ct":
         amp = _values(args[0], n, "ct amplitude") if args else np.full(n, 0.3)
@@ -99,6 +102,7 @@ def parse(spec: str, dyn: Dynamics, q0: np.ndarray, stop_time: float) -> Profile
         kp = _float(args[2], "kp") if len(args) > 2 else 400.0
         kd = _float(args[3], "kd") if len(args) > 3 else 2.0 * math.sqrt(kp)
         traj = trajectory(q0, amp, f)
+        dyn = model()
 
         def ct(t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
             qdes, qd_des, qdd_des = traj(t)

@@ -191,7 +191,7 @@ def replay(
         def keep(k: int, vals: np.ndarray) -> None:
             q_rep.append(vals[: robot.n].copy())
 
-        session.run(source, steps, step, sets, dyn, writer, None, quiet, on_step=keep)
+        session.run(source, steps, step, sets, writer, None, quiet, on_step=keep)
         q_sim = np.array(q_rep[1:])
         t_sim = t0 + np.round((np.arange(steps) + 1) * step * 1e9).astype(np.int64)
         err = _errors(t_sim, q_sim, rec.state_t_ns, rec.q)

@@ -169,7 +169,6 @@ class Session:
         steps: int,
         step: float,
         sets: dict[str, float | str],
-        dyn: Dynamics,
         writer: Rows | None = None,
         tolerance: float | None = None,
         quiet: bool = True,
@@ -183,10 +182,10 @@ class Session:
         also track max |qdd| and integrate the input work and the friction loss, per step in Python (batch
         summaries); otherwise Python adds nothing per step but the FMI calls, the input and the log."""
         r, n, read_outputs, read_into = self.runner, self.n, self.read_outputs, self.read_outputs_into
+        t0 = time.perf_counter()
         if self.used:
             r.reset()
         self.used = True
-        t0 = time.perf_counter()
         r.initialize(tolerance=tolerance, **sets)
         vals = writer.read_outputs(read_into) if writer else read_outputs()
         n_log = len(r.log)
@@ -313,7 +312,7 @@ def simulate(
     model_robot = apply_sets(robot, {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")})
     dyn = Dynamics(model_robot)
     q0 = np.array(model_robot.q0) if model_robot.q0 else np.zeros(robot.n)
-    tau_of = parse_profile(profile, dyn, q0, stop_time)
+    tau_of = parse_profile(profile, lambda: dyn, q0, stop_time)
     session = Session(fmu, robot)
     writer = None
     try:
@@ -322,7 +321,7 @@ def simulate(
             long_run = round(stop_time / step) >= BACKGROUND_STEPS
             writer = open_log(out, robot, meta, dyn, step, background=long_run, pose_rate=pose_rate)
         result = session.run(
-            lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, dyn, writer, tolerance, quiet
+            lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, writer, tolerance, quiet
         )
     finally:
         if writer:
