@@ -78,7 +78,10 @@ def _sets(items: list[str]) -> dict[str, float | str]:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from . import log_writer
     from .simulate import simulate
+
+    log_writer.SERVER = False  # one run in this process: its writer is forked (see harness.log_writer)
 
     res = simulate(
         args.robot,

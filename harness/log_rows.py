@@ -6,46 +6,34 @@ no copy per step beyond the torque's own: the FMU writes its outputs straight in
 row (``read_outputs``), the torque is written into the row and set on the FMU from there
 (``commit``), and the stuck flags, which change only at friction events, are recorded when they
 change (``stuck``) and filled into the rows when their block is handed over. A full block goes
-to a RunLog, in this process (``ForegroundLog``) or in a forked writer process through shared
-memory (``BackgroundLog``). Friction events travel with their block and keep their place among
-the states.
+to a RunLog, in this process (``ForegroundLog``) or in a writer process through shared memory
+(``BackgroundLog``, harness.log_writer). Friction events travel with their block and keep their
+place among the states.
 """
 
 from __future__ import annotations
 
 import contextlib
-import mmap
 import os
 import pickle
+import select
 import signal
+import sys
 from collections.abc import Callable, Sequence
+from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from . import log_writer
+from .log_writer import BLOCK, SLOTS, StuckChanges, fill_stuck, row_width
 from .mcap_log import LogError, RunLog
 
-BLOCK = 100  # communication points per block handed to the RunLog
-SLOTS = 16  # blocks in the ring: the simulation waits only when the writer process is this far behind
-WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
-WRITER_NAP = 2e-3  # s: the writer's sleep while no message is waiting (16 blocks are ~30 ms of simulation)
 CLOSE_TIMEOUT = 60.0  # s: for the writer to finish the file once the simulation is done (it takes ms)
-PAYLOAD = 32 * 1024  # bytes per slot for its block's events and stuck flags, pickled (more: through the pipe)
+WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
 
 Events = list[tuple[int, int, str]]  # (row in the block, t_ns, message); row -1: before the block's first
-StuckChanges = list[tuple[int, tuple[bool, ...]]]  # (row in the block, the flags from that row on)
-
-
-def fill_stuck(block: np.ndarray, n: int, changes: StuckChanges, flags: np.ndarray) -> np.ndarray:
-    """Write the stuck columns of ``block`` from the flags in force at its start and their changes;
-    returns the flags in force at its end."""
-    start = 0
-    for row, new in changes:
-        block[start:row, -n:] = flags
-        start, flags = row, np.array(new, dtype=np.float64)
-    block[start:, -n:] = flags
-    return flags
 
 
 class Rows:
@@ -54,7 +42,7 @@ class Rows:
 
     def __init__(self, n: int, buffer: Any) -> None:
         self.n, self.w = n, 4 * n + 9
-        self.width = 1 + self.w + 2 * n
+        self.width = row_width(n)
         self._ring = np.frombuffer(buffer, dtype=np.float64).reshape(SLOTS, BLOCK, self.width)
         self._flat = self._ring.reshape(-1)
         self._outputs = [self._ring[s, :, 1 : 1 + self.w] for s in range(SLOTS)]
@@ -65,7 +53,7 @@ class Rows:
 
     @staticmethod
     def buffer_size(n: int) -> int:
-        return SLOTS * BLOCK * (1 + (4 * n + 9) + 2 * n) * 8
+        return SLOTS * BLOCK * row_width(n) * 8
 
     def read_outputs(self, read_into: Callable[[int], None]) -> np.ndarray:
         """The FMU's output vector read into the current row (``read_into(address)``); a view of it, valid
@@ -145,117 +133,42 @@ class ForegroundLog(Rows):
             self.log.close()
 
 
-def _writer_main(
-    conn: Any,
-    ready: Any,
-    sent: Any,
-    free: Any,
-    ring: np.ndarray,
-    announced: np.ndarray,
-    payload: np.ndarray,
-    make: Callable[[], RunLog],
-    parent_ends: tuple[Any, ...],
-) -> None:
-    """The writer process: open the log, then turn blocks of raw numbers (rows of the shared ring) into
-    messages until told to close, or until the simulation process disappears (the log is then still
-    finished). Each processed slot is handed back through ``free``.
-
-    Messages come in order, one ``sent`` count each: a block announced in shared memory (``announced``
-    [slot] = (its number in the message sequence, rows, the size of its events and stuck flags pickled
-    into ``payload[slot]``: 0 none, -1 too many, sent through the pipe)), or anything else through the
-    pipe. The writer
-    takes them and naps in between; it never sleeps on anything the simulation signals. A wake-up costs
-    the waker: a pipe write to a blocked reader, or a semaphore release with a waiter, took the
-    simulation 20-100 us each (Linux ran the woken writer on the simulating CPU, or paid the
-    cross-CPU wake-up there), where a release nobody waits on takes 1 us. Only the close wakes the
-    writer (SIGUSR1 ends its nap), when the simulation is done."""
-    for end in parent_ends:  # the parent's pipe ends, inherited by fork
-        end.close()
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGUSR1})  # pending until a nap takes it
-    parent = os.getppid()
-    try:
-        log = make()
-    except Exception as e:
-        ready.send(f"{type(e).__name__}: {e}")
-        return
-    ready.send("")
-    n = (ring.shape[2] - 10) // 6
-    flags = np.zeros(n)
-    seq = blocks = 0
-    try:
-        while True:
-            if not sent.acquire(False):
-                if os.getppid() != parent:  # the simulation died: finish the file with what came
-                    break
-                signal.sigtimedwait({signal.SIGUSR1}, WRITER_NAP)
-                continue
-            slot = blocks % SLOTS
-            if announced[slot, 0] != seq:
-                msg = conn.recv()
-            else:
-                rows, size = int(announced[slot, 1]), int(announced[slot, 2])
-                if size == 0:
-                    events, stuck = [], []
-                else:
-                    events, stuck = pickle.loads(payload[slot, :size] if size > 0 else conn.recv_bytes())
-                msg = ("block", slot, rows, events, stuck)
-            seq += 1
-            kind = msg[0]
-            if kind == "block":
-                _, slot, rows, events, stuck = msg
-                block = ring[slot, :rows]
-                flags = fill_stuck(block, n, stuck, flags)
-                log.log_block(block, events)
-                blocks += 1
-                free.release()
-            elif kind == "recorded":
-                log.recorded(*msg[1:])
-            elif kind == "metadata":
-                log.metadata(msg[1], msg[2])
-            elif kind == "close":
-                break
-    finally:
-        log.close()
-        ready.send("closed")  # the file is complete: the parent need not wait for this process to exit
-
-
 class BackgroundLog(Rows):
-    """Rows written by a RunLog in a forked process, on the other core. The ring is shared memory;
-    per full block the writer gets a few bytes naming it, and hands the slot back once written."""
+    """Rows written by a RunLog in a writer process, on the other core (see harness.log_writer: the
+    ring is shared memory, and the writer is forked by a server, not by this process). Per full block
+    the writer gets an announcement in the ring and one ``sent`` count, and hands the slot back once
+    written. ``make`` opens the RunLog in the writer; it must pickle."""
 
-    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
-        import multiprocessing as mp
-
+    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog], server: bool = True) -> None:
         self.path = Path(path)
         try:  # a path that cannot be written fails here, before the simulation starts
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.path.open("wb").close()
         except OSError as e:
             raise LogError(f"{self.path}: cannot open the log: {e.strerror or e}") from None
-        size = Rows.buffer_size(n)  # then the payloads, then the announcements
-        self._mem = mmap.mmap(-1, size + SLOTS * PAYLOAD + SLOTS * 24)  # anonymous, MAP_SHARED: shared after fork
-        super().__init__(n, memoryview(self._mem)[:size])
-        self._payload = np.frombuffer(self._mem, np.uint8, SLOTS * PAYLOAD, size).reshape(SLOTS, PAYLOAD)
-        self._announced = np.frombuffer(self._mem, np.int64, SLOTS * 3, size + SLOTS * PAYLOAD).reshape(SLOTS, 3)
+        payload = log_writer.PAYLOAD
+        ring = os.memfd_create("manip-log", os.MFD_CLOEXEC)
+        os.ftruncate(ring, log_writer.Shared.nbytes(n, payload))
+        self._shared = log_writer.Shared(ring, n, payload)
+        super().__init__(n, self._shared.rows)
+        self._payload, self._announced = self._shared.payload, self._shared.announced
         self._announced[:, 0] = -1
+        flags = os.EFD_SEMAPHORE | os.EFD_NONBLOCK | os.EFD_CLOEXEC
+        self._sent, self._free = os.eventfd(0, flags), os.eventfd(SLOTS - 1, flags)  # the slot being filled is taken
+        (msg_r, msg_w), (ready_r, ready_w), (alive_r, alive_w) = os.pipe(), os.pipe(), os.pipe()
+        fds = log_writer.Fds(ring, self._sent, self._free, msg_r, ready_w, alive_r)
+        job = log_writer.Job(n, payload, make, tuple(sys.path))
+        try:
+            log_writer.start_writer(job, fds, (msg_w, ready_r, alive_w), server)
+        finally:
+            for fd in (ring, msg_r, ready_w, alive_r):  # the writer's ends: it has its own now
+                os.close(fd)
+        self._conn, self._ready = Connection(msg_w, readable=False), Connection(ready_r, writable=False)
+        self._alive = alive_w  # held open, never written: its EOF tells the writer that we are gone
+        self._pid: int | None = None
+        self.writer_cpu: float | None = None  # s, the writer's CPU time (once closed)
+        self._started, self._open = False, True
         self._seq = 0  # messages sent so far
-        # fork before anything opens the writer: the child builds the RunLog (and its Rust writer) itself,
-        # while the simulation starts; its "ready" (or its error) is read once it has come
-        ctx = mp.get_context("fork")
-        recv, self._conn = ctx.Pipe(duplex=False)
-        self._ready, ready_send = ctx.Pipe(duplex=False)
-        self._free = ctx.Semaphore(SLOTS - 1)  # the slot being filled is taken
-        self._sent = ctx.Semaphore(0)  # one per message (see _writer_main)
-        shared = (self._sent, self._free, self._ring, self._announced, self._payload)
-        self._proc: Any = ctx.Process(
-            target=_writer_main,
-            args=(recv, ready_send, *shared, make, (self._conn, self._ready)),
-            daemon=True,
-        )
-        self._proc.start()
-        recv.close()
-        ready_send.close()
-        self._started = False
 
     def _check_ready(self, wait: bool = False) -> None:
         """Raise the writer's startup error, if any. Its "ready" is read once it has come (``wait``: wait
@@ -263,41 +176,18 @@ class BackgroundLog(Rows):
         if self._started or not (wait or self._ready.poll()):
             return
         try:
-            err = self._ready.recv()
+            err, self._pid = self._ready.recv()
         except EOFError:
             err = "the writer process exited"
         self._started = True
         if err:
-            self._ready.close()
-            self._proc.join()
-            self._proc = None
+            self._shut()
             raise LogError(f"{self.path}: cannot open the log: {err}")
 
     def _died(self) -> LogError:
         self._check_ready(wait=True)  # a startup error explains it best
-        self._proc.join(1.0)
-        return LogError(f"{self.path}: the log writer process died (exit code {self._proc.exitcode})")
-
-    def _send(self, msg: tuple[Any, ...]) -> None:
-        self._check_ready()
-        self._pipe(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
-        self._seq += 1
-        self._sent.release()
-
-    def _hand_over(self, slot: int, rows: int, events: Events, stuck: StuckChanges) -> None:
-        size = 0
-        if events or stuck:
-            data = pickle.dumps((events, stuck), protocol=pickle.HIGHEST_PROTOCOL)
-            size = len(data)
-            if size <= PAYLOAD:
-                self._payload[slot, :size] = np.frombuffer(data, np.uint8)
-            else:  # very many events in one block: the writer reads them from the pipe
-                self._pipe(data)
-                size = -1
-        self._check_ready()
-        self._announced[slot] = self._seq, rows, size  # the release orders these stores before the writer's read
-        self._seq += 1
-        self._sent.release()
+        self._shut()
+        return LogError(f"{self.path}: the log writer process died")
 
     def _pipe(self, data: bytes) -> None:
         try:
@@ -305,10 +195,39 @@ class BackgroundLog(Rows):
         except OSError:  # the writer's end is closed: it died
             raise self._died() from None
 
+    def _send(self, msg: tuple[Any, ...]) -> None:
+        self._check_ready()
+        self._pipe(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
+        self._seq += 1
+        os.eventfd_write(self._sent, 1)
+
+    def _hand_over(self, slot: int, rows: int, events: Events, stuck: StuckChanges) -> None:
+        size = 0
+        if events or stuck:
+            data = pickle.dumps((events, stuck), protocol=pickle.HIGHEST_PROTOCOL)
+            size = len(data)
+            if size <= self._payload.shape[1]:
+                self._payload[slot, :size] = np.frombuffer(data, np.uint8)
+            else:  # very many events in one block: the writer reads them from the pipe
+                self._pipe(data)
+                size = -1
+        self._check_ready()
+        self._announced[slot] = self._seq, rows, size  # the count below orders these stores before the writer's read
+        self._seq += 1
+        os.eventfd_write(self._sent, 1)
+
     def _next_slot(self) -> None:
-        while not self._free.acquire(timeout=WRITER_POLL):  # the next slot, once the writer has handed it back
-            if not self._proc.is_alive():
-                raise self._died()
+        while True:  # the next slot, once the writer has handed it back
+            try:
+                os.eventfd_read(self._free)
+                return
+            except BlockingIOError:
+                pass
+            readable, _, _ = select.select([self._free, self._ready], [], [], WRITER_POLL)
+            if self._ready.fileno() in readable or self._ready in readable:
+                self._check_ready()
+                if self._ready.poll():  # after "ready", only EOF (or an early "closed") comes before the close
+                    raise self._died()
 
     def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
         self.flush()
@@ -318,28 +237,38 @@ class BackgroundLog(Rows):
         self.flush()
         self._send(("metadata", name, data))
 
+    def _shut(self) -> None:
+        """Close our descriptors (the writer finishes on its own, or has)."""
+        if not self._open:
+            return
+        self._open = False
+        self._conn.close()
+        self._ready.close()
+        for fd in (self._alive, self._sent, self._free):
+            os.close(fd)
+
     def close(self) -> None:
-        if self._proc is None:
+        if not self._open:
             return
         closed = ""
         try:
             self.flush()
             self._send(("close",))
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(self._proc.pid, signal.SIGUSR1)  # end its nap: the simulation waits now
             self._check_ready(wait=True)
+            if self._pid is not None:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(self._pid, signal.SIGUSR1)  # end its nap: the simulation waits now
+            try:  # "closed" once the file is complete; the exiting process is reaped later
+                if self._ready.poll(CLOSE_TIMEOUT):
+                    closed, _, self.writer_cpu = self._ready.recv()
+                else:  # a writer that never finishes (a bug) must not hang the simulation
+                    if self._pid is not None:
+                        with contextlib.suppress(ProcessLookupError):
+                            os.kill(self._pid, signal.SIGKILL)
+                    closed = f"no answer within {CLOSE_TIMEOUT:g} s"
+            except (EOFError, OSError):
+                closed = "it exited"
         finally:
-            self._conn.close()
-            proc, self._proc = self._proc, None
-            if proc is not None:  # None: the startup error was raised, the process is gone
-                try:  # "closed" once the file is complete; the exiting process is reaped later
-                    if self._ready.poll(CLOSE_TIMEOUT):
-                        closed = self._ready.recv()
-                    else:  # a writer that never finishes (a bug) must not hang the simulation
-                        proc.kill()
-                        closed = f"no answer within {CLOSE_TIMEOUT:g} s"
-                except (EOFError, OSError):
-                    proc.join()
-                self._ready.close()
-        if proc is not None and closed != "closed":
-            raise LogError(f"{self.path}: the log writer process failed ({closed or f'exit code {proc.exitcode}'})")
+            self._shut()
+        if closed != "closed":
+            raise LogError(f"{self.path}: the log writer process failed ({closed})")

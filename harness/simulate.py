@@ -286,10 +286,24 @@ def open_log(
     if robot.urdf:
         root, link_frames = _urdf_frames(robot)
 
-    def make() -> RunLog:
-        return RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn, pose_every=pose_every)
+    args = (out, robot.joint_names, link_frames, root, meta, robot.urdf, pose_every)
+    if background:
+        return BackgroundLog(out, robot.n, functools.partial(run_log_for, *args, dyn.robot))
+    return ForegroundLog(RunLog(*args[:5], urdf=robot.urdf, dyn=dyn, pose_every=pose_every), robot.n)
 
-    return BackgroundLog(out, robot.n, make) if background else ForegroundLog(make(), robot.n)
+
+def run_log_for(
+    out: str | Path,
+    joint_names: list[str],
+    link_frames: list[str],
+    root: str,
+    meta: dict[str, str],
+    urdf: str,
+    pose_every: int,
+    model: Robot,
+) -> RunLog:
+    """A run's RunLog with a core model of its own (in the writer process, see open_log)."""
+    return RunLog(out, joint_names, link_frames, root, meta, urdf=urdf, dyn=Dynamics(model), pose_every=pose_every)
 
 
 def simulate(
@@ -308,6 +322,7 @@ def simulate(
     pose_rate: float = POSE_RATE,
 ) -> Result:
     sets = dict(sets or {})
+    long_run = round(stop_time / step) >= BACKGROUND_STEPS
     fmu, robot = fmu_for(spec, version)
     model_robot = apply_sets(robot, {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")})
     dyn = Dynamics(model_robot)
@@ -318,7 +333,6 @@ def simulate(
     try:
         if log:
             meta = run_metadata(robot, session, sets, step, stop_time, profile, tolerance, argv)
-            long_run = round(stop_time / step) >= BACKGROUND_STEPS
             writer = open_log(out, robot, meta, dyn, step, background=long_run, pose_rate=pose_rate)
         result = session.run(
             lambda k, t, q, qd: tau_of(t, q, qd), round(stop_time / step), step, sets, writer, tolerance, quiet

@@ -281,18 +281,33 @@ def test_link_frames_follow_the_lectures_planar_geometry(rr_log):
     assert abs(q[:, 0]).max() > 0.5  # the arm did swing
 
 
-def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch):
+@pytest.fixture(params=["server", "fork"])
+def writer_start(request, monkeypatch):
+    """How the writer process starts: forked by the writer server (waited for until it is up), or
+    forked from the simulation (the server not up yet)."""
+    import harness.log_writer as lw
+
+    if request.param == "server":
+        assert lw.server_ready(timeout=30.0)
+    else:
+        monkeypatch.setattr(lw, "server_ready", lambda timeout=0.0: False)
+    return request.param
+
+
+def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch, writer_start):
     """A run long enough for the writer process (and its ring of shared blocks to wrap around) logs
     exactly what the in-process writer logs, also when a block's events do not fit beside it in
     shared memory and go through the pipe; the pose channels carry every 10th point (100 Hz at
     1 ms) and the last one, off that grid here."""
-    import harness.log_rows as rows
+    import harness.log_writer as lw
     import harness.simulate as sim
 
     steps = sim.BACKGROUND_STEPS + 3
     args = dict(spec="rr", stop_time=steps * 1e-3, step=1e-3, sets=STICKY, quiet=True)
+    forked = len(lw._forked)
     back = load(simulate(**args, out=tmp_path / "back.mcap").out)
-    monkeypatch.setattr(rows, "PAYLOAD", 16)  # every block with an event or a stuck change: the pipe
+    assert len(lw._forked) == forked + (writer_start == "fork")  # it started the way the fixture says
+    monkeypatch.setattr(lw, "PAYLOAD", 16)  # every block with an event or a stuck change: the pipe
     piped = load(simulate(**args, out=tmp_path / "piped.mcap").out)
     monkeypatch.setattr(sim, "BACKGROUND_STEPS", 10**9)
     fore = load(simulate(**args, out=tmp_path / "fore.mcap").out)
@@ -312,28 +327,29 @@ def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch):
             simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "bad.mcap", pose_rate=bad)
 
 
-def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch):
+def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch, writer_start):
     """The writer process exits mid-run: the simulation stops with a LogError naming the log
     within a few seconds (it does not wait forever for the writer to hand blocks back)."""
     import harness.mcap_log as ml
+    import harness.simulate as sim
+    from tests import writer_faults
 
-    def die(self, block, events=()):  # runs in the writer process
-        os._exit(3)
-
-    monkeypatch.setattr(ml.RunLog, "log_block", die)
+    monkeypatch.setattr(sim, "run_log_for", writer_faults.dying)
     t0 = time.time()
-    with pytest.raises(ml.LogError, match="writer process"):
+    with pytest.raises(ml.LogError, match="the log writer process died"):
         simulate("rr", 20.0, 1e-3, "zero", tmp_path / "dies.mcap", quiet=True)
     assert time.time() - t0 < 10.0
 
 
-def test_a_writer_process_that_never_finishes_the_file_is_an_error_not_a_hang(tmp_path, monkeypatch):
+def test_a_writer_process_that_never_finishes_the_file_is_an_error_not_a_hang(tmp_path, monkeypatch, writer_start):
     """The writer process hangs while closing the file: simulate stops with a LogError once
     CLOSE_TIMEOUT has passed (here 1 s), and the writer is killed."""
     import harness.log_rows as rows
     import harness.mcap_log as ml
+    import harness.simulate as sim
+    from tests import writer_faults
 
-    monkeypatch.setattr(ml.RunLog, "close", lambda self: time.sleep(3600))  # runs in the writer process
+    monkeypatch.setattr(sim, "run_log_for", writer_faults.never_closing)
     monkeypatch.setattr(rows, "CLOSE_TIMEOUT", 1.0)
     t0 = time.time()
     with pytest.raises(ml.LogError, match=r"writer process failed \(no answer within 1 s\)"):
