@@ -178,7 +178,8 @@ def writer_main(job: Job, fds: Fds) -> None:
     finally:
         log.close()
         # the file is complete: the simulation need not wait for the exit; with the writer's CPU time
-        ready.send(("closed", os.getpid(), time.process_time()))
+        with contextlib.suppress(OSError):  # (nobody to tell if the simulation is gone)
+            ready.send(("closed", os.getpid(), time.process_time()))
 
 
 def _run_child(job: Job, fds: Fds, close: tuple[int, ...] = ()) -> None:

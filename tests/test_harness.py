@@ -150,15 +150,29 @@ def _processes_mentioning(text: str) -> list[int]:
     return found
 
 
-def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
-    """SIGKILL the simulation half-way. Its writer process (long runs log from a second process)
-    sees the pipe close, finishes the log and exits; had it died too, the chunks already written
-    would remain readable (see the truncated-file tests)."""
+SERVED_RUN = """
+import sys
+import harness.log_writer as lw, harness.simulate as sim
+assert lw.server_ready(timeout=30.0)
+print(lw._server.proc.pid, flush=True)
+sim.simulate("panda", 60.0, 1e-3, "zero", sys.argv[1], quiet=True)
+"""
+
+
+@pytest.mark.parametrize("writer", ["forked", "served"])
+def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path, writer):
+    """SIGKILL the simulation half-way. Its writer process (long runs log from a second process),
+    forked from it (manip simulate) or by its writer server, sees the simulation gone, finishes the
+    log and exits (the server too); had it died too, the chunks already written would remain
+    readable (see the truncated-file tests)."""
     out = tmp_path / "killed.mcap"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "harness.cli", "simulate", "panda", "--stop-time", "60", "--out", str(out), "--quiet"],
-        cwd=ROOT_DIR,
-    )
+    server = None
+    if writer == "forked":
+        cmd = ["-m", "harness.cli", "simulate", "panda", "--stop-time", "60", "--out", str(out), "--quiet"]
+        proc = subprocess.Popen([sys.executable, *cmd], cwd=ROOT_DIR)
+    else:
+        proc = subprocess.Popen([sys.executable, "-c", SERVED_RUN, str(out)], cwd=ROOT_DIR, stdout=subprocess.PIPE)
+        server = int(proc.stdout.readline())
     deadline = time.time() + 60
     while time.time() < deadline and (not out.exists() or out.stat().st_size < 1_500_000):
         time.sleep(0.05)
@@ -171,6 +185,10 @@ def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path):
         size = out.stat().st_size
         time.sleep(0.1)
     assert _processes_mentioning(str(out)) == [], "the orphaned writer process must exit once the simulation is gone"
+    if server is not None:
+        while time.time() < deadline and os.path.exists(f"/proc/{server}"):
+            time.sleep(0.05)
+        assert not os.path.exists(f"/proc/{server}"), "the writer server must exit once the simulation is gone"
     run = load(out)  # the writer closed the log properly
     assert run.channels["/joint_states"] > 100
     assert np.all(np.diff(run.t) > 0) and run.t[-1] < 60.0
