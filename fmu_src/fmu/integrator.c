@@ -468,17 +468,6 @@ static void input_values(const fmu_instance *fi, double dt, double *u)
     }
 }
 
-/* Whether an input jumped at this communication point (held inputs that changed; extrapolated ones
- * land within O(h^2) of the new values, and the correction of that costs as little). */
-static int inputs_jumped(const fmu_instance *fi)
-{
-    double u[MANIP_MAX_DOF + 6];
-    input_values(fi, 0.0, u);
-    for (int k = 0; k < fi->n + 6; ++k)
-        if (u[k] != fi->cv->u_end[k]) return 1;
-    return 0;
-}
-
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
 #define FMU_RESPONSE_DQ 1e-2
 
@@ -516,15 +505,21 @@ static int torque_response(fmu_instance *fi, const double *q, const double *dtau
     return 0;
 }
 
-/* The jump of the applied torque tau + J(q)^T [f_ext; n_ext] at this communication point: the new
- * inputs less the last step's at its end. */
-static int torque_jump(fmu_instance *fi, const double *q, double *dtau)
+/* The jump of the inputs at this communication point, du = u(t_k) - u_end (n + 6 values: held inputs that
+ * changed; extrapolated ones land within O(h^2) of the new values). Returns whether any is nonzero. */
+static int input_jump(const fmu_instance *fi, double *du)
+{
+    input_values(fi, 0.0, du);
+    int jumped = 0;
+    for (int k = 0; k < fi->n + 6; ++k) jumped |= (du[k] -= fi->cv->u_end[k]) != 0.0;
+    return jumped;
+}
+
+/* The jump of the applied torque tau + J(q)^T [f_ext; n_ext] for the input jump du. */
+static int torque_jump(fmu_instance *fi, const double *q, const double *du, double *dtau)
 {
     const int n = fi->n;
-    double du[MANIP_MAX_DOF + 6];
-    input_values(fi, 0.0, du);
     int wrench = 0;
-    for (int k = 0; k < n + 6; ++k) du[k] -= fi->cv->u_end[k];
     for (int i = 0; i < n; ++i) dtau[i] = du[i];
     for (int k = n; k < n + 6; ++k) wrench |= du[k] != 0.0;
     if (!wrench) return 0;
@@ -545,6 +540,8 @@ static void absorb_input_jump(fmu_instance *fi)
 {
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
+    double du[MANIP_MAX_DOF + 6];
+    if (!input_jump(fi, du)) return;
     long nst = 0;
     CVodeGetNumSteps(cv->mem, &nst);
     if (nst == 0) return; /* (re)initialized: CVODE's first step starts from f itself */
@@ -557,7 +554,7 @@ static void absorb_input_jump(fmu_instance *fi)
     if (fabs(tn - fi->time) > 1e-12 * (fabs(tn) + fabs(h))) return; /* not at this point: leave it */
     const double *q = N_VGetArrayPointer(z0);
     double dtau[MANIP_MAX_DOF], dqdd[MANIP_MAX_DOF];
-    if (torque_jump(fi, q, dtau) || torque_response(fi, q, dtau, dqdd))
+    if (torque_jump(fi, q, du, dtau) || torque_response(fi, q, dtau, dqdd))
         return; /* could not evaluate: CVODE's own step control copes */
     double *z = N_VGetArrayPointer(z1);
     for (int i = 0; i < n; ++i) z[n + i] += h * dqdd[i];
@@ -580,7 +577,7 @@ retry:
         if (reinit(fi, fi->time)) return FMU_ERROR;
         cv->restart = 0;
     }
-    else if (inputs_jumped(fi))
+    else
         absorb_input_jump(fi);
     if ((flag = CVodeSetStopTime(cv->mem, t_end))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeSetStopTime failed (flag %d)", flag);
