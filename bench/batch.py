@@ -59,7 +59,8 @@ def main() -> int:
     print(f"scaling 2 vs 1 workers: {rows[1][3] / rows[0][3]:.2f}x (target >= 1.8x)")
     print(
         "total: with cluster start-up; runs: first submission to last result. per-run overhead: the worker's time "
-        "around the FMU run over the FMU time (target < 5 %); batch overhead: workers x runs time over the FMU time"
+        "around the FMU run over the FMU time, without its one-time setup on its first run (target < 5 %); "
+        "batch overhead: workers x runs time over the FMU time"
     )
     return 0
 

@@ -28,7 +28,9 @@ instance, reset between runs. Results reach DIR/results/<id>.json as they come;
 DIR/summary.parquet (one row per run) is written at the end, and also on Ctrl-C. A row holds the
 run's settings, q_final[i], qd_final[i], max_abs_qdd, friction_energy_loss and input_work (integrals
 of tau_f . qd and tau . qd, trapezoid rule), energy_initial and energy_final (kinetic + potential:
-their change is input_work - friction_energy_loss), friction_events, the times and the status.
+their change is input_work - friction_energy_loss), friction_events, the times (fmu_wall_s: the FMU run;
+wall_s: the whole run on the worker; worker_setup_s: the worker's one-time setup, on its first run) and the
+status.
 """
 
 from __future__ import annotations
@@ -192,9 +194,12 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
         **{f"param:{k}": v for k, v in run.params.items()},
     }
     t0 = time.perf_counter()
-    tmp = None
+    tmp, setup = None, 0.0
     try:
+        fresh = sha not in _WORKER_SESSIONS
         session, robot = _session(fmu_bytes, sha)
+        if fresh:  # the worker's one-time setup (FMU written, extracted, instantiated): not this run's time
+            setup = time.perf_counter() - t0
         numeric = {k: float(v) for k, v in run.params.items() if k not in ("friction_model", "integrator")}
         model = apply_sets(robot, numeric)
         dyn = functools.cache(lambda: Dynamics(model))  # the core model, built only when needed (logs, controllers)
@@ -244,7 +249,8 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
     finally:
         if tmp is not None and tmp.exists():
             tmp.unlink()
-    row["wall_s"] = time.perf_counter() - t0
+    row["wall_s"] = time.perf_counter() - t0 - setup
+    row["worker_setup_s"] = setup
     return row
 
 
