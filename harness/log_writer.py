@@ -264,11 +264,11 @@ _forked: list[int] = []  # writers forked from this process, reaped as they fini
 
 
 def start_server() -> None:
-    """Start this process's writer server now (``manip simulate`` does at its start, so that it is up
-    by the time the simulation runs); it lives until the process exits."""
+    """Start this process's writer server, once: it lives until the process exits. One that died (it
+    printed why) is not started again; the writers are then forked from here."""
     global _server
     with _server_lock:
-        if _server is None or _server.proc.poll() is not None:
+        if _server is None:
             _server = _Server()
 
 
@@ -277,11 +277,13 @@ def server_ready(timeout: float = 0.0) -> bool:
     start_server()
     assert _server is not None
     deadline = time.monotonic() + timeout
-    while not _server.ready():
-        if time.monotonic() >= deadline or _server.proc.poll() is not None:
+    while _server.proc.poll() is None:
+        if _server.ready():
+            return True
+        if time.monotonic() >= deadline:
             return False
         time.sleep(0.01)
-    return True
+    return False  # it died
 
 
 def start_writer(job: Job, fds: Fds, ours: tuple[int, ...], server: bool = True) -> None:

@@ -345,6 +345,30 @@ def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch, w
             simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "bad.mcap", pose_rate=bad)
 
 
+def test_runs_fall_back_to_forked_writers_when_the_server_is_gone(tmp_path):
+    """The writer server dies (here: killed): later runs fork their writers from the simulation and
+    log the same as before, and the server is not started again."""
+    import signal as sig
+
+    import harness.log_writer as lw
+    import harness.simulate as sim
+
+    assert lw.server_ready(timeout=30.0)
+    args = dict(spec="rr", stop_time=(sim.BACKGROUND_STEPS + 3) * 1e-3, step=1e-3, sets=STICKY, quiet=True)
+    served = load(simulate(**args, out=tmp_path / "served.mcap").out)
+    server = lw._server
+    try:
+        os.kill(server.proc.pid, sig.SIGKILL)
+        server.proc.wait()
+        forked = len(lw._forked)
+        after = load(simulate(**args, out=tmp_path / "after.mcap").out)
+        assert len(lw._forked) == forked + 1 and lw._server is server and not lw.server_ready()
+    finally:
+        lw._server = None  # the next test starts a fresh one
+    for topic, df in served.frames.items():
+        pd.testing.assert_frame_equal(after.frames[topic], df, check_exact=True)
+
+
 def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch, writer_start):
     """The writer process exits mid-run: the simulation stops with a LogError naming the log
     within a few seconds (it does not wait forever for the writer to hand blocks back)."""
