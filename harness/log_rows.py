@@ -53,7 +53,7 @@ class Rows:
 
     @staticmethod
     def buffer_size(n: int) -> int:
-        return SLOTS * BLOCK * row_width(n) * 8
+        return log_writer.ring_bytes(n)
 
     def read_outputs(self, read_into: Callable[[int], None]) -> np.ndarray:
         """The FMU's output vector read into the current row (``read_into(address)``); a view of it, valid
@@ -139,7 +139,7 @@ class BackgroundLog(Rows):
     the writer gets an announcement in the ring and one ``sent`` count, and hands the slot back once
     written. ``make`` opens the RunLog in the writer; it must pickle."""
 
-    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog], server: bool = True) -> None:
+    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
         self.path = Path(path)
         try:  # a path that cannot be written fails here, before the simulation starts
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -159,7 +159,7 @@ class BackgroundLog(Rows):
         fds = log_writer.Fds(ring, self._sent, self._free, msg_r, ready_w, alive_r)
         job = log_writer.Job(n, payload, make, tuple(sys.path))
         try:
-            log_writer.start_writer(job, fds, (msg_w, ready_r, alive_w), server)
+            log_writer.start_writer(job, fds, (msg_w, ready_r, alive_w))
         finally:
             for fd in (ring, msg_r, ready_w, alive_r):  # the writer's ends: it has its own now
                 os.close(fd)
@@ -224,7 +224,7 @@ class BackgroundLog(Rows):
             except BlockingIOError:
                 pass
             readable, _, _ = select.select([self._free, self._ready], [], [], WRITER_POLL)
-            if self._ready.fileno() in readable or self._ready in readable:
+            if self._ready in readable:
                 self._check_ready()
                 if self._ready.poll():  # after "ready", only EOF (or an early "closed") comes before the close
                     raise self._died()

@@ -52,20 +52,26 @@ def row_width(n: int) -> int:
     return 1 + (4 * n + 9) + 2 * n
 
 
+def ring_bytes(n: int) -> int:
+    """The rows of the ring: SLOTS blocks of BLOCK rows of doubles."""
+    return SLOTS * BLOCK * row_width(n) * 8
+
+
 class Shared:
     """The ring's memory: rows (SLOTS x BLOCK x width doubles), payloads (SLOTS x PAYLOAD bytes) and
     announcements (SLOTS x (message number, rows, payload size: 0 none, -1 through the pipe))."""
 
     def __init__(self, fd: int, n: int, payload: int) -> None:
-        rows = SLOTS * BLOCK * row_width(n) * 8
+        rows = ring_bytes(n)
         self.mem = mmap.mmap(fd, Shared.nbytes(n, payload))
         self.rows = memoryview(self.mem)[:rows]
+        self.ring = np.frombuffer(self.rows, dtype=np.float64).reshape(SLOTS, BLOCK, row_width(n))
         self.payload = np.frombuffer(self.mem, np.uint8, SLOTS * payload, rows).reshape(SLOTS, payload)
         self.announced = np.frombuffer(self.mem, np.int64, SLOTS * 3, rows + SLOTS * payload).reshape(SLOTS, 3)
 
     @staticmethod
     def nbytes(n: int, payload: int) -> int:
-        return SLOTS * BLOCK * row_width(n) * 8 + SLOTS * payload + SLOTS * 24
+        return ring_bytes(n) + SLOTS * payload + SLOTS * 24
 
 
 @dataclass(frozen=True)
@@ -134,7 +140,7 @@ def writer_main(job: Job, fds: Fds) -> None:
     conn, ready = Connection(fds.messages, writable=False), Connection(fds.ready, readable=False)
     alive = Connection(fds.alive, writable=False)
     shared = Shared(fds.ring, job.n, job.payload)
-    ring = np.frombuffer(shared.rows, dtype=np.float64).reshape(SLOTS, BLOCK, row_width(job.n))
+    ring = shared.ring
     try:
         log = job.make()
     except Exception as e:
@@ -286,14 +292,14 @@ def server_ready(timeout: float = 0.0) -> bool:
     return False  # it died
 
 
-def start_writer(job: Job, fds: Fds, ours: tuple[int, ...], server: bool = True) -> None:
-    """Start a writer for a run: by the server once it is up, else (or without ``server``) forked from
-    here, the server then started for the next run. ``ours``: the simulation's ends of the pipes."""
+def start_writer(job: Job, fds: Fds, ours: tuple[int, ...]) -> None:
+    """Start a writer for a run: by the server once it is up, else forked from here, the server then
+    started for the next run (unless SERVER is off). ``ours``: the simulation's ends of the pipes."""
     for pid in list(_forked):  # writers of earlier runs that have exited
         with contextlib.suppress(ChildProcessError):
             if os.waitpid(pid, os.WNOHANG)[0]:
                 _forked.remove(pid)
-    if server and SERVER and server_ready() and _server is not None and _server.start(job, fds):
+    if SERVER and server_ready() and _server is not None and _server.start(job, fds):
         return
     pid = os.fork()
     if pid == 0:

@@ -286,10 +286,12 @@ def open_log(
     if robot.urdf:
         root, link_frames = _urdf_frames(robot)
 
-    args = (out, robot.joint_names, link_frames, root, meta, robot.urdf, pose_every)
     if background:
-        return BackgroundLog(out, robot.n, functools.partial(run_log_for, *args, dyn.robot))
-    return ForegroundLog(RunLog(*args[:5], urdf=robot.urdf, dyn=dyn, pose_every=pose_every), robot.n)
+        frames = (robot.joint_names, link_frames, root)
+        make = functools.partial(run_log_for, out, *frames, meta, robot.urdf, pose_every, dyn.robot)
+        return BackgroundLog(out, robot.n, make)
+    log = RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn, pose_every=pose_every)
+    return ForegroundLog(log, robot.n)
 
 
 def run_log_for(

@@ -112,27 +112,37 @@ static int any_ext(const fmu_instance *fi)
     return 0;
 }
 
-/* The inputs at time t of the step that starts at fi->time: held, or extrapolated
- * linearly when the importer gave their derivatives, u(t) = u + du/dt (t - t_k).
- * Into out: tau + J^T [f_ext; n_ext]. Scratch layout (10 n + 16 doubles):
- * [0,n) applied torque, [n,2n) net torque, [2n,3n) tau_f, [3n,4n) qdd, [4n,10n) J. */
-static int applied_torque(fmu_instance *fi, double t, const double *q, double *out)
+/* The inputs at t_k + dt of the step that starts at t_k = fi->time: held, or extrapolated
+ * linearly when the importer gave their derivatives, u(t) = u + du/dt (t - t_k). Into tau (n)
+ * the joint torques, into w (6) the tool wrench [f_ext; n_ext]. */
+static void input_values(const fmu_instance *fi, double dt, double *tau, double *w)
+{
+    for (int i = 0; i < fi->n; ++i) tau[i] = fi->tau[i] + fi->dtau[i] * dt;
+    for (int r = 0; r < 3; ++r) {
+        w[r] = fi->f_ext[r] + fi->df_ext[r] * dt;
+        w[3 + r] = fi->n_ext[r] + fi->dn_ext[r] * dt;
+    }
+}
+
+/* out += J(q)^T w, the joint torques of the tool wrench w = [f; n] (base coordinates). */
+static int add_wrench_torque(fmu_instance *fi, const double *q, const double *w, double *out)
 {
     const int n = fi->n;
-    const double dt = t - fi->time;
-    for (int i = 0; i < n; ++i) out[i] = fi->tau[i] + fi->dtau[i] * dt;
-    if (!any_ext(fi)) return 0;
-    double f[3], m[3];
-    for (int r = 0; r < 3; ++r) {
-        f[r] = fi->f_ext[r] + fi->df_ext[r] * dt;
-        m[r] = fi->n_ext[r] + fi->dn_ext[r] * dt;
-    }
     double *J = fi->scratch + 4 * (size_t)n;
     const int rc = manip_jacobian(fi->model, q, 0, J);
     if (!rc)
         for (int i = 0; i < n; ++i)
-            for (int r = 0; r < 3; ++r) out[i] += J[r * n + i] * f[r] + J[(r + 3) * n + i] * m[r];
+            for (int r = 0; r < 3; ++r) out[i] += J[r * n + i] * w[r] + J[(r + 3) * n + i] * w[3 + r];
     return rc;
+}
+
+/* The applied torque at time t: tau + J^T [f_ext; n_ext] into out. Scratch layout (10 n + 16
+ * doubles): [0,n) applied torque, [n,2n) net torque, [2n,3n) tau_f, [3n,4n) qdd, [4n,10n) J. */
+static int applied_torque(fmu_instance *fi, double t, const double *q, double *out)
+{
+    double w[6];
+    input_values(fi, t - fi->time, out, w);
+    return any_ext(fi) ? add_wrench_torque(fi, q, w, out) : 0;
 }
 
 int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f)
@@ -457,17 +467,6 @@ static void undo_step(fmu_instance *fi, int events0)
     fi->friction_events = events0;
 }
 
-/* The inputs tau, f_ext, n_ext (n + 6 values) at t_k + dt, held or extrapolated as in applied_torque. */
-static void input_values(const fmu_instance *fi, double dt, double *u)
-{
-    const int n = fi->n;
-    for (int i = 0; i < n; ++i) u[i] = fi->tau[i] + fi->dtau[i] * dt;
-    for (int r = 0; r < 3; ++r) {
-        u[n + r] = fi->f_ext[r] + fi->df_ext[r] * dt;
-        u[n + 3 + r] = fi->n_ext[r] + fi->dn_ext[r] * dt;
-    }
-}
-
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
 #define FMU_RESPONSE_DQ 1e-2
 
@@ -509,7 +508,7 @@ static int torque_response(fmu_instance *fi, const double *q, const double *dtau
  * changed; extrapolated ones land within O(h^2) of the new values). Returns whether any is nonzero. */
 static int input_jump(const fmu_instance *fi, double *du)
 {
-    input_values(fi, 0.0, du);
+    input_values(fi, 0.0, du, du + fi->n);
     int jumped = 0;
     for (int k = 0; k < fi->n + 6; ++k) jumped |= (du[k] -= fi->cv->u_end[k]) != 0.0;
     return jumped;
@@ -522,12 +521,7 @@ static int torque_jump(fmu_instance *fi, const double *q, const double *du, doub
     int wrench = 0;
     for (int i = 0; i < n; ++i) dtau[i] = du[i];
     for (int k = n; k < n + 6; ++k) wrench |= du[k] != 0.0;
-    if (!wrench) return 0;
-    double *J = fi->scratch + 4 * (size_t)n;
-    if (manip_jacobian(fi->model, q, 0, J)) return -1;
-    for (int i = 0; i < n; ++i)
-        for (int r = 0; r < 3; ++r) dtau[i] += J[r * n + i] * du[n + r] + J[(r + 3) * n + i] * du[n + 3 + r];
-    return 0;
+    return wrench ? add_wrench_torque(fi, q, du + n, dtau) : 0;
 }
 
 /* Held inputs jump at a communication point, and qdd jumps with them. CVODE's Nordsieck history
@@ -629,7 +623,7 @@ retry:
     const double v_start = start_velocity(fi);
     for (int i = 0; i < n; ++i) /* under way: the indicator drops its offset, keeping its sign */
         if (fi->starting[i] && fi->dir[i] * fi->qd[i] > v_start) fi->starting[i] = 0;
-    input_values(fi, t_end - fi->time, cv->u_end); /* for inputs_jumped */
+    input_values(fi, t_end - fi->time, cv->u_end, cv->u_end + n); /* for input_jump */
     fi->time = t_end;
     cv->t = t_end;
     if (last_time) *last_time = t_end;
