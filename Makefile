@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build
-APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils
+APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales
 
 .PHONY: all deps venv build fmus demo recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean
 
@@ -19,6 +19,7 @@ deps:
 	command -v xz >/dev/null 2>&1 || missing="$$missing xz-utils"; \
 	[ -f /usr/include/cvode/cvode.h ] || missing="$$missing libsundials-dev"; \
 	$(PYTHON) -c 'import ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
+	command -v localedef >/dev/null 2>&1 || missing="$$missing locales"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing:$$missing"; \
@@ -27,6 +28,11 @@ deps:
 	    echo "missing system packages:$$missing"; \
 	    echo "install them with: sudo apt-get install -y$$missing"; exit 1; \
 	  fi; \
+	fi
+	@# a decimal-comma host locale for the locale tests (tests/test_locale.py skips without it)
+	@if ! locale -a 2>/dev/null | grep -qix 'de_DE\.utf-\?8'; then \
+	  if [ "$$(id -u)" = 0 ]; then localedef -i de_DE -f UTF-8 de_DE.UTF-8; \
+	  else echo "note: the locale tests skip without de_DE.UTF-8: sudo localedef -i de_DE -f UTF-8 de_DE.UTF-8"; fi; \
 	fi
 
 $(VENV)/.installed: pyproject.toml | deps

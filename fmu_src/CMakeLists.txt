@@ -27,7 +27,8 @@ set(MANIP_CORE_SOURCES
   core/cartesian.c
   core/energy.c
   core/friction.c
-  core/linalg.c)
+  core/linalg.c
+  core/c_locale.c)
 
 add_library(manipcore_obj OBJECT ${MANIP_CORE_SOURCES})
 target_include_directories(manipcore_obj PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core)
@@ -133,3 +134,10 @@ if(MANIP_PYTHON)
   endforeach()
   add_custom_target(fmus ALL DEPENDS ${MANIP_FMU_ARCHIVES})
 endif()
+
+# ---- the project's own FMI 2.0 / 3.0 master (tests run FMU binaries through it) ----
+find_package(Threads REQUIRED)
+add_executable(fmu_master master/fmu_master.c)
+target_include_directories(fmu_master PRIVATE ${FMI_HEADERS_DIR})
+target_compile_options(fmu_master PRIVATE -Wall -Wextra)
+target_link_libraries(fmu_master PRIVATE ${CMAKE_DL_LIBS} Threads::Threads)

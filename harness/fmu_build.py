@@ -293,6 +293,18 @@ def _doc(robot: Robot, version: int, variables: list[Variable]) -> str:
     )
 
 
+def write_archive(root: Path, out: Path) -> None:
+    """Zip ``root`` reproducibly: sorted entries, a fixed time stamp and fixed modes, so that the
+    same robot gives the same bytes on every machine, in every locale and time zone."""
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        for p in sorted(root.rglob("*")):
+            if p.is_file():
+                info = zipfile.ZipInfo(p.relative_to(root).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
+                info.external_attr = (0o755 if p.suffix in (".so", ".dll", ".dylib") else 0o644) << 16
+                info.compress_type = zipfile.ZIP_DEFLATED
+                z.writestr(info, p.read_bytes())
+
+
 def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "stick_slip") -> Path:
     """Write OUT.fmu for ``robot``: FMI 2.0 or 3.0 Co-Simulation."""
     if version not in (2, 3):
@@ -316,10 +328,7 @@ def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "
         (root / "documentation" / "index.html").write_text(_doc(robot, version, variables))
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp_out = out.with_suffix(".fmu.part")
-        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-            for p in sorted(root.rglob("*")):
-                if p.is_file():
-                    z.write(p, p.relative_to(root).as_posix())
+        write_archive(root, tmp_out)
         tmp_out.replace(out)
     return out
 

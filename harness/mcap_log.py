@@ -24,8 +24,6 @@ so a run killed half-way leaves a readable prefix.
 from __future__ import annotations
 
 import json
-import struct
-import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -38,11 +36,10 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
 from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
-from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.records import Channel
 from mcap_protobuf.schema import build_file_descriptor_set
 
+from .log_read import LogError
 from .pb_template import Template, varint5
 from .schemas import Energy, JointFriction, JointTorques
 
@@ -68,10 +65,6 @@ def _split(msgs: np.ndarray) -> list[bytes]:
     """The rows of a (rows, bytes) array of messages as bytes objects (one copy, then slices)."""
     data, size = msgs.tobytes(), msgs.shape[1]
     return [data[i : i + size] for i in range(0, len(data), size)]
-
-
-class LogError(ValueError):
-    """A log that cannot be read: missing, truncated, corrupted, or not one of ours."""
 
 
 class RunLog:
@@ -301,7 +294,7 @@ class RunLog:
         self.close()
 
 
-# ---- reading -------------------------------------------------------------------
+# ---- reading (harness.log_read finds the messages and decodes blocks of them) ---------
 
 PROTO = {
     "foxglove.JointStates": JointStates,
@@ -321,7 +314,7 @@ class Run:
     path: Path
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
-    channels: dict[str, int] = field(default_factory=dict)  # topic -> message count
+    channels: dict[str, int] = field(default_factory=dict)  # topic -> message count (loaded)
     frames: dict[str, pd.DataFrame] = field(default_factory=dict)
     events: list[tuple[float, str]] = field(default_factory=list)
     truncated: bool = False
@@ -340,178 +333,157 @@ class Run:
         return self.frames["/joint_states"].index.to_numpy()
 
 
-def _rows(records: list[tuple[float, dict[str, Any]]]) -> pd.DataFrame:
-    import pandas as pd
-
-    if not records:
-        return pd.DataFrame()
-    return pd.DataFrame([r for _, r in records], index=pd.Index([t for t, _ in records], name="t"))
-
-
-MAGIC = b"\x89MCAP0\r\n"
-
-
-def verify_sections(data: bytes) -> None:
-    """The CRCs the record stream does not check: the data section (DataEnd) and the summary (Footer)."""
-    if len(data) < 2 * len(MAGIC) + 29 or data[-8:] != MAGIC:
-        raise LogError("the file does not end with the MCAP magic (truncated?)")
-    foot = len(data) - 8 - 29
-    if data[foot] != 0x02:
-        raise LogError("no Footer record before the closing magic")
-    summary_start, _, summary_crc = struct.unpack_from("<QQI", data, foot + 9)
-    if summary_crc and zlib.crc32(data[summary_start : foot + 9 + 16]) != summary_crc:
-        raise LogError("the summary section fails its CRC")
-    end = summary_start - 13 if summary_start else foot - 13
-    if data[end] != 0x0F:
-        raise LogError("no DataEnd record where the footer says the data section ends")
-    (data_crc,) = struct.unpack_from("<I", data, end + 9)
-    if data_crc and zlib.crc32(data[:end]) != data_crc:
-        raise LogError("the data section fails its CRC (corrupted)")
-
-
-class Records:
-    """The records of a log, CRCs validated (chunks, and the data and summary sections). Iterating
-    yields every record, with ``schemas`` and ``channels`` filled as they come. A truncated or
-    corrupted file raises LogError, unless ``allow_truncated``: then iteration stops at the damage
-    and ``truncated`` is set."""
-
-    def __init__(self, path: str | Path, allow_truncated: bool = False) -> None:
-        self.path = Path(path)
-        self.allow_truncated = allow_truncated
-        self.truncated = False
-        self.schemas: dict[int, Schema] = {}
-        self.channels: dict[int, Channel] = {}
-        if not self.path.exists():
-            raise LogError(f"{self.path}: no such file")
-        if not allow_truncated:
-            try:
-                verify_sections(self.path.read_bytes())
-            except LogError as e:
-                raise LogError(f"{self.path}: not a complete MCAP log ({e})") from None
-
-    def __iter__(self) -> Iterator[Any]:
-        try:
-            with open(self.path, "rb") as f:
-                for rec in StreamReader(f, validate_crcs=True).records:
-                    if isinstance(rec, Schema):
-                        self.schemas[rec.id] = rec
-                    elif isinstance(rec, Channel):
-                        self.channels[rec.id] = rec
-                    yield rec
-        except (McapError, EOFError, ValueError, OSError, KeyError, struct.error) as e:
-            if not self.allow_truncated:
-                raise LogError(f"{self.path}: not a complete MCAP log ({type(e).__name__}: {e})") from None
-            self.truncated = True
-
-    def schema_of(self, msg: Message) -> tuple[Channel, Schema | None]:
-        ch = self.channels[msg.channel_id]
-        return ch, self.schemas.get(ch.schema_id)
-
-
-def load(path: str | Path, allow_truncated: bool = False) -> Run:
-    """Read a run log (CRCs validated). A truncated or corrupted file raises LogError unless
-    ``allow_truncated``, in which case the readable prefix is returned with ``truncated = True``."""
-    records = Records(path, allow_truncated)
-    run = Run(records.path)
-    rows: dict[str, list[tuple[float, dict[str, Any]]]] = {}
-    for rec in records:
-        if isinstance(rec, Message):
-            _decode(rec, records.channels, records.schemas, rows, run)
-        elif isinstance(rec, Metadata):
-            run.metadata[rec.name] = dict(rec.metadata)
-        elif isinstance(rec, Attachment):
-            run.attachments[rec.name] = bytes(rec.data)
-    run.truncated = records.truncated
-    if not records.truncated and not rows and not run.metadata:
-        raise LogError(f"{run.path}: an empty MCAP file")
-    for topic, recs in rows.items():
-        run.frames[topic] = _rows(recs)
-        run.channels[topic] = len(recs)
-    return run
-
-
-def _decode(
-    rec: Message,
-    chans: dict[int, Channel],
-    schemas: dict[int, Schema],
-    rows: dict[str, list[tuple[float, dict[str, Any]]]],
-    run: Run,
-) -> None:
-    ch = chans[rec.channel_id]
-    t = rec.log_time * 1e-9
+def message_columns(m: Any) -> dict[str, Any]:
+    """The columns of one decoded message (what the vectorized decoder gives for many)."""
     out: dict[str, Any] = {}
-    if ch.message_encoding == "protobuf":
-        cls = PROTO.get(schemas[ch.schema_id].name)
-        if cls is None:
-            return
-        m = cls.FromString(rec.data)
-        if isinstance(m, JointStates):
-            for k, j in enumerate(m.joints):
-                out[f"q[{k + 1}]"], out[f"qd[{k + 1}]"] = j.position, j.velocity
-                out[f"qdd[{k + 1}]"], out[f"tau[{k + 1}]"] = j.acceleration, j.effort
-        elif isinstance(m, FrameTransforms):
-            for tr in m.transforms:
-                c = tr.child_frame_id
-                out.update(
-                    {
-                        f"{c}.x": tr.translation.x,
-                        f"{c}.y": tr.translation.y,
-                        f"{c}.z": tr.translation.z,
-                        f"{c}.qx": tr.rotation.x,
-                        f"{c}.qy": tr.rotation.y,
-                        f"{c}.qz": tr.rotation.z,
-                        f"{c}.qw": tr.rotation.w,
-                    }
-                )
-        elif isinstance(m, PoseInFrame):
-            p, o = m.pose.position, m.pose.orientation
-            out = {
-                "p_tool[1]": p.x,
-                "p_tool[2]": p.y,
-                "p_tool[3]": p.z,
-                "quat_tool[1]": o.w,
-                "quat_tool[2]": o.x,
-                "quat_tool[3]": o.y,
-                "quat_tool[4]": o.z,
-            }
-        elif isinstance(m, Log):
-            run.events.append((t, m.message))
-            return
-        else:  # manip.*: scalars by name, repeated numbers as name[1..n]
-            values = {f.name: getattr(m, f.name) for f in m.DESCRIPTOR.fields if f.name not in ("timestamp", "name")}
-            _flat(out, {k: v if isinstance(v, float | int) else list(v) for k, v in values.items()})
-    else:
-        msg = json.loads(rec.data)
-        if ch.topic == "/robot_description":
-            return
-        _flat(out, {k: v for k, v in msg.items() if k not in ("timestamp", "name")})
-    rows.setdefault(ch.topic, []).append((t, out))
+    if isinstance(m, JointStates):
+        for k, j in enumerate(m.joints):
+            out[f"q[{k + 1}]"], out[f"qd[{k + 1}]"] = j.position, j.velocity
+            out[f"qdd[{k + 1}]"], out[f"tau[{k + 1}]"] = j.acceleration, j.effort
+    elif isinstance(m, FrameTransforms):
+        for tr in m.transforms:
+            c = tr.child_frame_id
+            out.update(
+                {
+                    f"{c}.x": tr.translation.x,
+                    f"{c}.y": tr.translation.y,
+                    f"{c}.z": tr.translation.z,
+                    f"{c}.qx": tr.rotation.x,
+                    f"{c}.qy": tr.rotation.y,
+                    f"{c}.qz": tr.rotation.z,
+                    f"{c}.qw": tr.rotation.w,
+                }
+            )
+    elif isinstance(m, PoseInFrame):
+        p, o = m.pose.position, m.pose.orientation
+        out = {
+            "p_tool[1]": p.x,
+            "p_tool[2]": p.y,
+            "p_tool[3]": p.z,
+            "quat_tool[1]": o.w,
+            "quat_tool[2]": o.x,
+            "quat_tool[3]": o.y,
+            "quat_tool[4]": o.z,
+        }
+    else:  # manip.*: scalars by name, repeated numbers as name[1..n]
+        values = {f.name: getattr(m, f.name) for f in m.DESCRIPTOR.fields if f.name not in ("timestamp", "name")}
+        out = flat_columns({k: v if isinstance(v, float | int) else list(v) for k, v in values.items()})
+    return out
 
 
-def _flat(out: dict[str, Any], fields: dict[str, Any]) -> None:
+def flat_columns(fields: dict[str, Any]) -> dict[str, Any]:
     """Columns of a message: lists as key[1..n] (the FMU's variable names), scalars as they are."""
+    out: dict[str, Any] = {}
     for key, val in fields.items():
         if isinstance(val, list):
             out.update({f"{key}[{k + 1}]": v for k, v in enumerate(val)})
         else:
             out[key] = val
+    return out
+
+
+def decoders_for(src: Any, chosen: dict[int, Channel]) -> dict[int, Any]:
+    """A log_read.ChannelDecoder per channel we can decode (protobuf of PROTO, JSON); Log raw."""
+    from .log_read import ChannelDecoder, json_decoder, namer_for
+
+    out = {}
+    for cid, ch in chosen.items():
+        schema = src.schemas.get(ch.schema_id)
+        if ch.message_encoding == "protobuf" and schema is not None and schema.name in PROTO:
+            cls = PROTO[schema.name]
+            if cls is Log:
+                out[cid] = ChannelDecoder(None, namer_for(""), lambda d: None, raw=True)
+            else:
+                out[cid] = ChannelDecoder(
+                    cls, namer_for(schema.name), lambda d, c=cls: message_columns(c.FromString(d))
+                )
+        elif ch.message_encoding == "json":
+            out[cid] = ChannelDecoder(None, namer_for(""), json_decoder(ch.topic))
+    return out
+
+
+def load(
+    path: str | Path,
+    channels: Sequence[str] | None = None,
+    start: float | None = None,
+    end: float | None = None,
+    allow_truncated: bool = False,
+) -> Run:
+    """Read a run log: every channel, or those of ``channels`` (topics), messages with log times in
+    [start, end] seconds (inclusive, as DataFrame.loc slices). Only the chunks that hold them are read
+    (chunk CRCs checked; a complete load checks the data section's CRC too). A truncated or corrupted
+    file raises LogError unless ``allow_truncated``: then the readable prefix, with ``truncated = True``."""
+    import pandas as pd
+
+    from .log_read import check_data_crc, open_source, read_columns, read_extras, select_channels
+
+    src = open_source(path, allow_truncated)
+    try:
+        if channels is None and start is None and end is None and not src.truncated:
+            check_data_crc(src.f, src.size, src.path)
+        run = Run(src.path)
+        run.metadata, run.attachments = read_extras(src)
+        chosen = select_channels(src, channels)
+        decoders = decoders_for(src, chosen)
+        (got,) = read_columns(src, decoders, start, end)
+        run.truncated = src.truncated
+        for cid, cols in got.items():
+            topic = chosen[cid].topic
+            t = cols.t_ns * 1e-9
+            if decoders[cid].raw:
+                raw = cols.columns.get("_raw", [])
+                run.events += [(float(tt), Log.FromString(b).message) for tt, b in zip(t, raw, strict=True)]
+                continue
+            if not cols.columns:
+                continue
+            run.frames[topic] = pd.DataFrame(cols.columns, index=pd.Index(t, name="t"), copy=False)
+            run.channels[topic] = len(cols)
+        if not run.truncated and not run.frames and not run.metadata and channels is None:
+            raise LogError(f"{run.path}: an empty MCAP file")
+        return run
+    finally:
+        src.f.close()
+
+
+def iter_blocks(
+    path: str | Path, channels: Sequence[str], block: int = 10_000, allow_truncated: bool = False
+) -> Iterator[dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]]:
+    """The chosen channels' messages block by block (about ``block`` messages of a channel each), in
+    file order, for logs of any length: {topic: (log times in ns, {column: array})} per block."""
+    from .log_read import open_source, read_columns, select_channels
+
+    src = open_source(path, allow_truncated)
+    try:
+        chosen = select_channels(src, channels)
+        decoders = decoders_for(src, chosen)
+        for got in read_columns(src, decoders, block=block):
+            yield {chosen[cid].topic: (cols.t_ns, cols.columns) for cid, cols in got.items() if len(cols)}
+    finally:
+        src.f.close()
 
 
 def info(path: str | Path) -> str:
-    """The text `manip info` prints."""
-    run = load(path)
-    meta = run.metadata.get("manip", {})
-    lines = [
-        f"{run.path}",
-        f"  robot: {meta.get('robot', '?')} ({meta.get('n', '?')} joints: {', '.join(run.joint_names)})",
-    ]
-    t = run.t if "/joint_states" in run.frames else np.array([0.0])
-    lines.append(f"  duration: {t[-1] - t[0]:.6g} s ({len(t)} steps)")
+    """The text `manip info` prints: from the summary section and the metadata alone; a file
+    without a summary (truncated) is scanned without decoding its messages, and said to be partial."""
+    from .log_read import open_source, read_extras, summary_counts
+
+    src = open_source(path, allow_truncated=True)
+    try:
+        meta_all, att = read_extras(src)
+        counts, spans = summary_counts(src)
+    finally:
+        src.f.close()
+    meta = meta_all.get("manip", {})
+    names = json.loads(meta.get("joint_names", "[]"))
+    lines = [f"{src.path}", f"  robot: {meta.get('robot', '?')} ({meta.get('n', '?')} joints: {', '.join(names)})"]
+    if src.truncated:
+        lines.append("  partial: the file has no summary section (truncated?): counts of its readable prefix")
+    t0, t1 = spans.get("/joint_states", (0, 0))
+    lines.append(f"  duration: {(t1 - t0) * 1e-9:.6g} s ({counts.get('/joint_states', 0)} steps)")
     lines.append("  channels:")
-    lines += [f"    {topic:20s} {count:8d} messages" for topic, count in sorted(run.channels.items())]
-    lines.append(f"    {'/friction_events':20s} {len(run.events):8d} messages")
-    if run.attachments:
-        lines.append(f"  attachments: {', '.join(run.attachments)}")
+    lines += [f"    {topic:24s} {count:9d} messages" for topic, count in sorted(counts.items())]
+    if att:
+        lines.append(f"  attachments: {', '.join(att)}")
     lines.append("  metadata:")
     lines += [f"    {k}: {v if len(v) < 200 else v[:200] + '...'}" for k, v in meta.items()]
     return "\n".join(lines)

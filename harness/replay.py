@@ -15,12 +15,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
-from mcap.records import Message, Metadata
 from mcap_ros2.decoder import DecoderFactory
 
 from .core import Dynamics
-from .mcap_log import LogError, Records
+from .log_read import ChannelDecoder, LogError, namer_for, open_source, read_columns, read_extras
+from .mcap_log import decoders_for
 from .robot import Robot
 from .schemas import JointTorques
 from .simulate import Session, apply_sets, fmu_for, open_log, run_metadata
@@ -53,82 +52,134 @@ def _check_monotonic(t: np.ndarray, what: str) -> None:
         )
 
 
+def _ros_decoder(schema, names: list[str], topic: str, path: Path):  # type: ignore[no-untyped-def]
+    """A JointState (cdr) message as columns in the robot's joint order: q, qd, effort."""
+    decode = DecoderFactory().decoder_for("cdr", schema)
+
+    def columns(data: bytes) -> dict[str, float]:
+        m = decode(data)
+        idx = _match(list(m.name), names, path)
+        out: dict[str, float] = {}
+        ok_pos, ok_vel, ok_eff = (len(v) == len(m.name) for v in (m.position, m.velocity, m.effort))
+        for k, i in enumerate(idx):
+            out[f"q[{k + 1}]"] = m.position[i] if ok_pos else np.nan
+            out[f"qd[{k + 1}]"] = m.velocity[i] if ok_vel else 0.0
+            out[f"effort[{k + 1}]"] = m.effort[i] if ok_eff else np.nan
+        out["efforts"] = float(len(m.effort))
+        out["joints"] = float(len(m.name))
+        return out
+
+    return columns
+
+
+def _torques_checker(names: list[str], path: Path):  # type: ignore[no-untyped-def]
+    """/input/tau (manip.JointTorques) as columns, its joint names checked against the robot's: the
+    vectorized decoder calls this for the first message of every layout and for every other message."""
+
+    def columns(data: bytes) -> dict[str, float]:
+        m = JointTorques.FromString(data)
+        if list(m.name) != names:
+            unknown = sorted(set(m.name) - set(names))
+            raise ReplayError(
+                f"{path}: /input/tau joints {list(m.name)} do not match the robot's {names}"
+                + (f" (unknown: {unknown})" if unknown else "")
+            )
+        return {f"tau[{k + 1}]": v for k, v in enumerate(m.tau)}
+
+    return columns
+
+
+def _gather(
+    blocks: list[tuple[np.ndarray, dict[str, np.ndarray]]], prefix: str, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    t = np.concatenate([b[0] for b in blocks]) if blocks else np.zeros(0, dtype=np.int64)
+    cols = [np.concatenate([b[1][f"{prefix}[{k + 1}]"] for b in blocks]) if blocks else np.zeros(0) for k in range(n)]
+    return t, np.column_stack(cols) if cols else np.zeros((t.size, 0))
+
+
 def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False) -> Recorded:
+    """The inputs and states of a log, read in blocks (harness.log_read): /input/tau and /joint_states
+    of ours, or a ROS 2 bag's JointState (cdr) channel."""
     names = robot.joint_names
-    meta: dict[str, str] = {}
-    inputs: list[tuple[int, list[float]]] = []
-    states: list[tuple[int, list[float], list[float], list[float] | None]] = []
-    ros_topic: str | None = None
-    decode_ros = None
+    n = len(names)
+    hint = "" if allow_truncated else "; --allow-truncated replays the readable prefix"
     try:
-        records = Records(path, allow_truncated)
-        path = records.path
-        for rec in records:
-            if isinstance(rec, Metadata) and rec.name == "manip":
-                meta = dict(rec.metadata)
-            if not isinstance(rec, Message):
-                continue
-            ch, schema = records.schema_of(rec)
-            if ch.topic == "/input/tau":
-                if ch.message_encoding == "protobuf":
-                    m = JointTorques.FromString(rec.data)
-                    got, tau = list(m.name), list(m.tau)
-                else:  # the JSON of logs written before manip.JointTorques
-                    msg = json.loads(rec.data)
-                    got, tau = msg["name"], msg["tau"]
-                if got != names:
-                    unknown = sorted(set(got) - set(names))
-                    raise ReplayError(
-                        f"{path}: /input/tau joints {got} do not match the robot's {names}"
-                        + (f" (unknown: {unknown})" if unknown else "")
-                    )
-                inputs.append((rec.log_time, tau))
-            elif ch.topic == "/joint_states" and ch.message_encoding == "protobuf":
-                m = JointStates.FromString(rec.data)
-                states.append((rec.log_time, [j.position for j in m.joints], [j.velocity for j in m.joints], None))
-            elif ch.message_encoding == "cdr" and schema is not None and schema.name == ROS_JOINT_STATE:
-                if decode_ros is None:
-                    decode_ros = DecoderFactory().decoder_for("cdr", schema)
-                ros_topic = ros_topic or ch.topic
-                m = decode_ros(rec.data)
-                idx = _match(list(m.name), names, path)
-                eff = list(m.effort)
-                if len(eff) != len(m.name):
-                    raise ReplayError(
-                        f"{path}: {ch.topic} message at {rec.log_time * 1e-9:.9f} s has {len(eff)} "
-                        f"efforts for {len(m.name)} joints"
-                    )
-                pos = [m.position[i] for i in idx] if len(m.position) == len(m.name) else [np.nan] * len(idx)
-                vel = [m.velocity[i] for i in idx] if len(m.velocity) == len(m.name) else [0.0] * len(idx)
-                states.append((rec.log_time, pos, vel, [eff[i] for i in idx]))
+        src = open_source(path, allow_truncated)
     except LogError as e:
-        hint = "" if allow_truncated else "; --allow-truncated replays the readable prefix"
         raise ReplayError(f"{e}{hint}") from None
-    if inputs:
-        kind = "manip"
-        t_in = np.array([t for t, _ in inputs], dtype=np.int64)
-        tau = np.array([v for _, v in inputs])
+    path = src.path
+    try:
+        meta = read_extras(src)[0].get("manip", {})
+        topics = src.topics()
+        decoders: dict[int, ChannelDecoder] = {}
+        ros_topic = None
+        if "/input/tau" in topics:
+            kind = "manip"
+            decoders[topics["/input/tau"]] = ChannelDecoder(
+                JointTorques, namer_for("manip.JointTorques"), _torques_checker(names, path)
+            )
+            if "/joint_states" in topics:
+                js = topics["/joint_states"]
+                decoders[js] = decoders_for(src, {js: src.channels[js]})[js]
+        else:
+            kind = "ros2"
+            for cid, ch in sorted(src.channels.items()):
+                schema = src.schemas.get(ch.schema_id)
+                if ch.message_encoding == "cdr" and schema is not None and schema.name == ROS_JOINT_STATE:
+                    ros_topic = ch.topic
+                    decoders[cid] = ChannelDecoder(None, namer_for(""), _ros_decoder(schema, names, ch.topic, path))
+                    break
+            if ros_topic is None:
+                raise ReplayError(f"{path}: no /input/tau channel and no {ROS_JOINT_STATE} channel with efforts")
+        by_topic: dict[str, list[tuple[np.ndarray, dict[str, np.ndarray]]]] = {}
+        for got in read_columns(src, decoders, block=100_000):
+            for cid, cols in got.items():
+                if len(cols):
+                    by_topic.setdefault(src.channels[cid].topic, []).append((cols.t_ns, cols.columns))
+        truncated = src.truncated
+    except LogError as e:
+        raise ReplayError(f"{e}{hint}") from None
+    finally:
+        src.f.close()
+    del truncated
+    if kind == "manip":
+        t_in, tau = _gather(by_topic.get("/input/tau", []), "tau", n)
+        if not t_in.size:
+            raise ReplayError(f"{path}: the /input/tau channel has no messages")
         _check_monotonic(t_in, "/input/tau")
-    elif states and states[0][3] is not None:
-        kind = "ros2"
-        t_in = np.array([t for t, *_ in states], dtype=np.int64)
-        tau = np.array([e for *_, e in states])
-        _check_monotonic(t_in, f"{ros_topic}")
+        st, q = _gather(by_topic.get("/joint_states", []), "q", n)
+        _, qd = _gather(by_topic.get("/joint_states", []), "qd", n)
     else:
-        raise ReplayError(f"{path}: no /input/tau channel and no {ROS_JOINT_STATE} channel with efforts")
-    st = np.array([t for t, *_ in states], dtype=np.int64)
+        blocks = by_topic.get(ros_topic or "", [])
+        if not blocks:
+            raise ReplayError(f"{path}: {ros_topic} has no messages")
+        efforts = np.concatenate([b[1]["efforts"] for b in blocks])
+        joints = np.concatenate([b[1]["joints"] for b in blocks])
+        st, q = _gather(blocks, "q", n)
+        bad = np.flatnonzero(efforts != joints)
+        if bad.size:
+            k = int(bad[0])
+            raise ReplayError(
+                f"{path}: {ros_topic} message at {st[k] * 1e-9:.9f} s has {int(efforts[k])} "
+                f"efforts for {int(joints[k])} joints"
+            )
+        _, qd = _gather(blocks, "qd", n)
+        t_in, tau = _gather(blocks, "effort", n)
+        _check_monotonic(t_in, f"{ros_topic}")
     _check_monotonic(st, "/joint_states")
     params = json.loads(meta.get("parameters", "{}")) if kind == "manip" else {}
-    return Recorded(
-        t_in,
-        tau,
-        st,
-        np.array([s[1] for s in states]).reshape(len(states), -1),
-        np.array([s[2] for s in states]).reshape(len(states), -1),
-        kind,
-        params,
-        meta.get("robot", ""),
-    )
+    return Recorded(t_in, tau, st, q, qd, kind, params, meta.get("robot", ""))
+
+
+def _recorded_robot(log: str | Path, allow_truncated: bool) -> str:
+    try:
+        src = open_source(log, allow_truncated)
+    except LogError as e:
+        raise ReplayError(str(e)) from None
+    try:
+        return read_extras(src)[0].get("manip", {}).get("robot", "")
+    finally:
+        src.f.close()
 
 
 def _match(bag_names: list[str], robot_names: list[str], path: Path) -> list[int]:
@@ -153,9 +204,7 @@ def replay(
     if interpolate not in ("zoh", "linear"):
         raise ReplayError(f"--interpolate must be zoh or linear, got {interpolate!r}")
     if spec is None:
-        from .mcap_log import load
-
-        spec = load(log, allow_truncated=allow_truncated).metadata.get("manip", {}).get("robot", "")
+        spec = _recorded_robot(log, allow_truncated)
         if not spec:
             raise ReplayError(f"{log}: no robot recorded in the log: give ROBOT or FMU")
     fmu, robot = fmu_for(spec, version)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -22,7 +23,7 @@ from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
 from harness.fmu_runner import Runner
-from harness.mcap_log import JSON_SCHEMAS, PROTO, load
+from harness.mcap_log import JSON_SCHEMAS, PROTO, LogError, load
 from harness.presets import panda, rr
 from harness.profiles import trajectory
 from harness.recordings import RECORDINGS, ROOT
@@ -195,24 +196,57 @@ def test_a_run_killed_half_way_leaves_a_readable_prefix(tmp_path, writer):
     assert run.metadata["manip"]["robot"] == "panda"
 
 
-@pytest.mark.parametrize("damage", ["truncate", "corrupt", "garbage", "empty"])
+@pytest.mark.parametrize("damage", ["corrupt-summary", "garbage", "empty", "directory"])
 def test_manip_info_on_a_bad_file_is_one_line_and_non_zero(rr_log, tmp_path, damage):
     data = rr_log.read_bytes()
     bad = tmp_path / f"{damage}.mcap"
-    if damage == "truncate":
-        bad.write_bytes(data[: len(data) // 2])
-    elif damage == "corrupt":
+    if damage == "corrupt-summary":  # info reads the summary section: its CRC must catch this
         b = bytearray(data)
-        for k in range(len(b) // 3, len(b) // 3 + 64):
+        for k in range(len(b) - 200, len(b) - 136):
             b[k] ^= 0xFF
         bad.write_bytes(bytes(b))
     elif damage == "garbage":
         bad.write_bytes(b"not an mcap file at all" * 100)
+    elif damage == "directory":
+        bad.mkdir()
     else:
         bad.write_bytes(b"")
     res = subprocess.run([sys.executable, "-m", "harness.cli", "info", str(bad)], capture_output=True, text=True)
     assert res.returncode != 0
     assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1, res.stderr
+
+
+def test_load_refuses_a_corrupted_data_section(rr_log, tmp_path):
+    b = bytearray(rr_log.read_bytes())
+    for k in range(len(b) // 3, len(b) // 3 + 64):
+        b[k] ^= 0xFF
+    bad = tmp_path / "corrupt.mcap"
+    bad.write_bytes(bytes(b))
+    with pytest.raises(LogError, match=r"corrupted|CRC|not a complete"):
+        load(bad)
+    with pytest.raises(LogError):  # a selective load reads the damaged chunk and checks its CRC
+        load(bad, channels=["/joint_states"])
+
+
+def test_manip_info_on_a_truncated_file_gives_the_readable_prefix_and_says_it_is_partial(rr_log, tmp_path):
+    """Cut anywhere (inside chunks, between them, in the summary): the counts are those of the
+    prefix that a full tolerant load reads, and the output says the file is partial."""
+    from harness.mcap_log import info
+
+    data = rr_log.read_bytes()
+    whole = info(rr_log)
+    assert "partial" not in whole
+    for frac in np.linspace(0.05, 0.995, 23):
+        cut = tmp_path / "cut.mcap"
+        cut.write_bytes(data[: int(len(data) * frac)])
+        text = info(cut)
+        assert "partial" in text
+        prefix = load(cut, allow_truncated=True)
+        assert prefix.truncated
+        n = prefix.channels.get("/joint_states", 0)
+        assert f"({n} steps)" in text, (frac, text)
+        for topic, count in prefix.channels.items():
+            assert re.search(rf"{re.escape(topic)}\s+{count} messages", text), (frac, topic, count, text)
 
 
 def test_computed_torque_tracks_within_the_stated_bound(tmp_path):

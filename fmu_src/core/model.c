@@ -11,6 +11,7 @@
  *   MDH  (Craig):          Pre = Rx(alpha) Tx(a) Rz(theta) Tz(d), Post = I
  *   URDF:                  Pre = Trans(xyz) Rot(rpy) R_a,      Post = R_a^T, R_a z = axis
  */
+#include "c_locale.h"
 #include "manip.h"
 #include "model_internal.h"
 #include "spatial.h"
@@ -23,7 +24,7 @@ int manip_fail(manip_model *m, int status, const char *fmt, ...)
 {
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(m->error, sizeof m->error, fmt, ap);
+    manip_vsnprintf_c(m->error, sizeof m->error, fmt, ap); /* "mass = 0.5" in any host locale */
     va_end(ap);
     return status;
 }

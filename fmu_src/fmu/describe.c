@@ -5,6 +5,8 @@
  */
 #include "instance.h"
 
+#include "c_locale.h"
+
 #include <stdio.h>
 
 static const char *type_name[] = {"Real", "Integer", "Boolean", "Enumeration"};
@@ -29,8 +31,10 @@ __attribute__((visibility("default"))) int manip_fmu_describe(const char *resour
     for (int k = 0; k < fi->nvars; ++k) {
         const fmu_var *x = &fi->vars[k];
         const double start = x->real ? *x->real : (double)*x->integer;
-        fprintf(f, "%d\t%s\t%s\t%s\t%s\t%s\t%.17g\t%s\t%s\n", k, x->name, type_name[x->type], caus_name[x->causality],
-                var_name[x->variability], x->unit ? x->unit : "", start, x->description,
+        char start_text[40]; /* %.17g round-trips a double; the C locale's point, whatever the host set */
+        manip_snprintf_c(start_text, sizeof start_text, "%.17g", start);
+        fprintf(f, "%d\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n", k, x->name, type_name[x->type], caus_name[x->causality],
+                var_name[x->variability], x->unit ? x->unit : "", start_text, x->description,
                 x->declared ? x->declared : "");
     }
     fclose(f);

@@ -4,6 +4,8 @@
  */
 #include "instance.h"
 
+#include "c_locale.h"
+
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -33,7 +35,7 @@ void fmu_log(fmu_instance *fi, int status, unsigned category, const char *fmt, .
     char msg[1024];
     va_list ap;
     va_start(ap, fmt);
-    vsnprintf(msg, sizeof msg, fmt, ap);
+    manip_vsnprintf_c(msg, sizeof msg, fmt, ap); /* numbers in the C locale, whatever the host set */
     va_end(ap);
     fi->log(fi->log_env, status, category_name(category), msg);
 }
@@ -128,7 +130,7 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
             return -1;
         }
         char *end;
-        const double v = strtod(val, &end);
+        const double v = manip_strtod_c(val, &end); /* "0.5" under a decimal-comma host locale too */
         if (*end) {
             fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: value '%s' of %s is not a number", path, lineno, val, key);
             return -1;
