@@ -13,7 +13,7 @@ Each scenario runs four ways in the same command:
      point (the FMU corrects CVODE's history for each jump: counter input_jumps);
   2. the same, with the torques' derivatives also sent (fmi2SetRealInputDerivatives): the FMU
      extrapolates them linearly over the step, so they barely jump at communication points;
-  3. the FMU through FMPy (harness.fmu_runner), held torques as in 1, and with derivatives as in 2
+  3. the FMU through FMPy (harness.fmu.runner), held torques as in 1, and with derivatives as in 2
      (the torques tabulated before the loop, so that it times the FMI calls);
   4. the reference: Pinocchio ABA + scipy LSODA on the same motion (the torques as continuous
      functions, smooth tanh friction in place of stick-slip, one solve_ivp call).
@@ -43,10 +43,10 @@ from scipy.integrate import solve_ivp
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from harness.fmu_build import build_fmu  # noqa: E402
-from harness.fmu_runner import Runner  # noqa: E402
-from harness.presets import panda  # noqa: E402
-from harness.robot import Friction  # noqa: E402
+from harness.fmu.build import build_fmu  # noqa: E402
+from harness.fmu.runner import Runner  # noqa: E402
+from harness.robots.presets import panda  # noqa: E402
+from harness.robots.robot import Friction  # noqa: E402
 from tests.conftest import PANDA_LOCK, panda_urdf  # noqa: E402
 from tests.pin_ref import pin_model_from_urdf  # noqa: E402
 

@@ -28,8 +28,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from harness import Dynamics  # noqa: E402
-from harness.robot import Robot  # noqa: E402
-from harness.urdf import load_urdf  # noqa: E402
+from harness.robots.robot import Robot  # noqa: E402
+from harness.robots.urdf import load_urdf  # noqa: E402
 from tests.conftest import PANDA_LOCK, example_robot_data_dir, random_chain  # noqa: E402
 from tests.pin_ref import pin_model_from_dh, pin_model_from_urdf  # noqa: E402
 

@@ -20,7 +20,7 @@ from harness.simulate import simulate
 JOB = r"""
 import json, resource, sys, time
 import pandas  # noqa: F401
-import harness.mcap_log as ml
+import harness.log.load as ml
 from mcap.reader import make_reader
 path, what = sys.argv[1], sys.argv[2]
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -1,6 +1,6 @@
 """MCAP logging overhead: Panda for 10 s at 1 ms through `harness.simulate`, with and without
 the log, in the same command, REPEATS = 25 times each, interleaved. The logged runs come two ways:
-their writer process forked by the process's writer server (harness.log_writer: what a process
+their writer process forked by the process's writer server (harness.log.background: what a process
 that simulates again and again gets), and forked from the simulation itself (what `manip
 simulate`, one run per process, does). Prints best, median, and the median of the ratios of
 back-to-back runs (which cancels the machine's slow drifts). The time is the whole `simulate`
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from harness import log_writer  # noqa: E402
-from harness.log_rows import BackgroundLog  # noqa: E402
+from harness.log.rows import BackgroundLog  # noqa: E402
 from harness.simulate import simulate  # noqa: E402
 
 STOP, H, INPUT, REPEATS = 10.0, 1e-3, "sine:2:0.5", 25

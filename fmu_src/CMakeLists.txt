@@ -127,7 +127,7 @@ if(MANIP_PYTHON)
       add_custom_command(OUTPUT ${out}
         COMMAND ${CMAKE_COMMAND} -E env MANIP_CORE_LIB=$<TARGET_FILE:manipcore>
                 ${MANIP_PYTHON} -m harness.cli build ${robot} -o ${out} --fmi ${v}
-        DEPENDS manip_fmi${v} manipcore ${CMAKE_SOURCE_DIR}/../harness/fmu_build.py
+        DEPENDS manip_fmi${v} manipcore ${CMAKE_SOURCE_DIR}/../harness/fmu/build.py
         COMMENT "Packaging ${robot}-fmi${v}.fmu" VERBATIM)
       list(APPEND MANIP_FMU_ARCHIVES ${out})
     endforeach()

@@ -170,7 +170,7 @@ _WORKER_SESSIONS: dict[str, Any] = {}  # per worker process: FMU sha -> (Session
 
 def _session(fmu_bytes: bytes, sha: str):  # type: ignore[no-untyped-def]
     """The worker's Session for this FMU: written and extracted once, one instance reused."""
-    from .fmu_build import robot_of_fmu
+    from .fmu.build import robot_of_fmu
     from .simulate import Session
 
     if sha not in _WORKER_SESSIONS:

@@ -4,21 +4,40 @@ from __future__ import annotations
 
 import argparse
 import sys
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from . import __version__
-from .core import CoreError, Dynamics
-from .dh_table import DHTableError
-from .fmu_build import BuildError, build_fmu
-from .fmu_runner import FMUError
-from .mcap_log import POSE_RATE, LogError
-from .profiles import ProfileError
-from .robots import resolve
-from .urdf import URDFError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# Subcommands import what they need: `manip info` reads a log without loading the FMU's machinery.
+POSE_RATE = 100.0  # the default of --pose-rate: harness.log.writer.POSE_RATE (checked by a test)
+
+# The errors a bad argument, robot, FMU or log raises, by module: reported in one line, exit status 2.
+ERRORS = {
+    "harness.core": "CoreError",
+    "harness.robots.urdf": "URDFError",
+    "harness.robots.dh_table": "DHTableError",
+    "harness.fmu.build": "BuildError",
+    "harness.fmu.runner": "FMUError",
+    "harness.log.read": "LogError",
+    "harness.profiles": "ProfileError",
+}
+
+
+def _known_errors() -> tuple[type[BaseException], ...]:
+    """Those of ERRORS whose modules were imported (no other can have been raised)."""
+    found: list[type[BaseException]] = [ValueError, FileNotFoundError]
+    for module, name in ERRORS.items():
+        if module in sys.modules:
+            found.append(getattr(sys.modules[module], name))
+    return tuple(found)
 
 
 def _floats(text: str | None, n: int, name: str) -> np.ndarray:
+    import numpy as np
+
     if text is None:
         return np.zeros(n)
     vals = np.array([float(v) for v in text.replace(",", " ").split()])
@@ -43,6 +62,11 @@ def _lock(items: list[str]) -> dict[str, float]:
 
 
 def cmd_dynamics(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .core import Dynamics
+    from .robots.resolve import resolve
+
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
     dyn = Dynamics(robot)
     q0 = np.array(robot.q0) if robot.q0 else np.zeros(robot.n)
@@ -61,6 +85,9 @@ def cmd_dynamics(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    from .fmu.build import build_fmu
+    from .robots.resolve import resolve
+
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
     out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction)
     print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation")
@@ -78,10 +105,12 @@ def _sets(items: list[str]) -> dict[str, float | str]:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from . import log_writer
+    import numpy as np
+
+    from .log import background as log_writer
     from .simulate import simulate
 
-    log_writer.SERVER = False  # one run in this process: its writer is forked (see harness.log_writer)
+    log_writer.SERVER = False  # one run in this process: its writer is forked (see harness.log.background)
 
     res = simulate(
         args.robot,
@@ -135,7 +164,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .mcap_log import info
+    from .log.load import info
 
     print(info(args.log))
     return 0
@@ -223,17 +252,9 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = argv
     try:
         return int(args.func(args))
-    except (
-        CoreError,
-        URDFError,
-        DHTableError,
-        BuildError,
-        FMUError,
-        LogError,
-        ProfileError,
-        ValueError,
-        FileNotFoundError,
-    ) as e:
+    except Exception as e:
+        if not isinstance(e, _known_errors()):
+            raise
         print(f"manip: error: {e}", file=sys.stderr)
         return 2
 

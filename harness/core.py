@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .robot import Joint, Robot
+from .robots.robot import Joint, Robot
 
 Array = NDArray[np.float64]
 

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from .mcap_log import load
+from .log.load import load
 
 
 def plot_run(log: str | Path, png: str | Path) -> Path:

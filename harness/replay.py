@@ -18,10 +18,10 @@ import numpy as np
 from mcap_ros2.decoder import DecoderFactory
 
 from .core import Dynamics
-from .log_read import ChannelDecoder, LogError, namer_for, open_source, read_columns, read_extras
-from .mcap_log import decoders_for
-from .robot import Robot
-from .schemas import JointTorques
+from .log.load import decoders_for
+from .log.read import ChannelDecoder, LogError, namer_for, open_source, read_columns, read_extras
+from .log.schemas import JointTorques
+from .robots.robot import Robot
 from .simulate import Session, apply_sets, fmu_for, open_log, run_metadata
 
 ROS_JOINT_STATE = "sensor_msgs/msg/JointState"
@@ -98,7 +98,7 @@ def _gather(
 
 
 def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False) -> Recorded:
-    """The inputs and states of a log, read in blocks (harness.log_read): /input/tau and /joint_states
+    """The inputs and states of a log, read in blocks (harness.log.read): /input/tau and /joint_states
     of ours, or a ROS 2 bag's JointState (cdr) channel."""
     names = robot.joint_names
     n = len(names)

@@ -24,13 +24,15 @@ from tqdm import tqdm
 
 from . import __version__
 from .core import Dynamics, library_path
-from .fmu_build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
-from .fmu_runner import Runner, deferred_interrupts
-from .log_rows import BackgroundLog, ForegroundLog, Rows
-from .mcap_log import POSE_RATE, RunLog
+from .fmu.build import build_fmu, parse_robot_file, robot_file, robot_from_values, robot_of_fmu
+from .fmu.runner import Runner, deferred_interrupts
+from .log.rows import BackgroundLog, ForegroundLog, Rows
+from .log.writer import POSE_RATE, RunLog
 from .profiles import parse as parse_profile
-from .robot import Robot
-from .robots import resolve
+from .robots.resolve import resolve
+from .robots.robot import Robot
+from .robots.urdf_export import display_urdf
+from .robots.urdf_export import link_frames as robot_link_frames
 
 DEFAULT_ROBOT = "rr"
 BACKGROUND_STEPS = 5000  # runs at least this long write their log from a second process
@@ -282,15 +284,16 @@ def open_log(
     pose_every = max(1, round(1.0 / (pose_rate * step))) if pose_rate > 0 else 1
     meta = {**meta, "pose_rate": repr(1.0 / (pose_every * step))}
     root = "world"
-    link_frames = [j.name or f"link{i + 1}" for i, j in enumerate(robot.joints)]
+    link_frames = robot_link_frames(robot)
     if robot.urdf:
         root, link_frames = _urdf_frames(robot)
+    urdf = _display_urdf(robot)  # what Foxglove's 3D panel draws: geometry for every robot
 
     if background:
         frames = (robot.joint_names, link_frames, root)
-        make = functools.partial(run_log_for, out, *frames, meta, robot.urdf, pose_every, dyn.robot)
+        make = functools.partial(run_log_for, out, *frames, meta, urdf, pose_every, dyn.robot)
         return BackgroundLog(out, robot.n, make)
-    log = RunLog(out, robot.joint_names, link_frames, root, meta, urdf=robot.urdf, dyn=dyn, pose_every=pose_every)
+    log = RunLog(out, robot.joint_names, link_frames, root, meta, urdf=urdf, dyn=dyn, pose_every=pose_every)
     return ForegroundLog(log, robot.n)
 
 
@@ -348,6 +351,11 @@ def simulate(
 
         plot_run(out, plot)
     return result
+
+
+@functools.lru_cache(maxsize=16)
+def _display_urdf(robot: Robot) -> str:
+    return display_urdf(robot)
 
 
 def _urdf_frames(robot: Robot) -> tuple[str, list[str]]:

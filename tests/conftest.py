@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.robot import Friction, Joint, Link, Robot
+from harness.robots.robot import Friction, Joint, Link, Robot
 
 
 def example_robot_data_dir() -> Path:

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from harness.fmu_build import build_fmu
-from harness.fmu_runner import Runner
-from harness.robot import Robot
+from harness.fmu.build import build_fmu
+from harness.fmu.runner import Runner
+from harness.robots.robot import Robot
 
 
 class FMUCache:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from harness.robot import Robot
+from harness.robots.robot import Robot
 
 
 def _rx(a: float) -> pin.SE3:

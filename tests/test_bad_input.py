@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from harness import CoreError, Dynamics, Friction
-from harness.presets import rr
-from harness.robot import Joint, Link, Robot
-from harness.urdf import URDFError, load_urdf
+from harness.robots.presets import rr
+from harness.robots.robot import Joint, Link, Robot
+from harness.robots.urdf import URDFError, load_urdf
 
 
 def with_link(robot: Robot, i: int, **kw: object) -> Robot:

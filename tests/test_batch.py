@@ -186,7 +186,7 @@ def test_parameter_sets_applied_in_place_equal_a_rebuilt_robot(robot_name):
     equals the robot rebuilt from the FMU's whole parameter table with the same values."""
     from dataclasses import replace
 
-    from harness.fmu_build import robot_from_values
+    from harness.fmu.build import robot_from_values
     from harness.simulate import _parameters, apply_sets, fmu_for
 
     _, robot = fmu_for(robot_name, 2)

@@ -11,10 +11,10 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
-from harness.fmu_runner import Runner
-from harness.presets import panda, puma560, rp, rr
-from harness.robot import Friction, Robot
-from harness.urdf import load_urdf
+from harness.fmu.runner import Runner
+from harness.robots.presets import panda, puma560, rp, rr
+from harness.robots.robot import Friction, Robot
+from harness.robots.urdf import load_urdf
 from tests.conftest import PANDA_LOCK, panda_urdf
 from tests.fmu_fixtures import simulate
 from tests.lecture import rp_mvg, rr_mvg

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from harness.fmu_runner import FMUError, Runner
-from harness.presets import PRESETS, panda, preset, rr
+from harness.fmu.runner import FMUError, Runner
+from harness.robots.presets import PRESETS, panda, preset, rr
 from tests.fmu_fixtures import simulate
 
 H = 1e-3
@@ -248,7 +248,7 @@ def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restar
     correction of its history for the jump is first order, and what is left is too much at 1e-12).
     Restarted at the step's start, the step goes through. The run converges with the tolerance:
     q at 1e-12 is closer to q at 1e-11 (9.5e-10) than q at 1e-11 is to q at 1e-10 (8.5e-9)."""
-    from harness.robot import Friction
+    from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
     path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
@@ -277,7 +277,7 @@ def test_held_inputs_that_jump_are_absorbed_into_cvodes_history(fmus, inputs):
     3 s under held sinusoids, torques or a tool wrench, at tolerance 1e-6: q agrees with a run at
     1e-10 to 4e-5 (9.2e-4 and 1.1e-3 without the correction), in about 1.1 CVODE steps per
     communication step (2.3 and 1.5 without), and the correction ran at nearly every point."""
-    from harness.robot import Friction
+    from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
     path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from harness.presets import rr
-from harness.robot import Friction
+from harness.robots.presets import rr
+from harness.robots.robot import Friction
 from tests.fmu_fixtures import simulate
 
 H = 1e-3
@@ -176,7 +176,7 @@ def test_a_joint_that_creeps_away_from_rest_does_not_chatter(fmus, version):
     the stop indicator, qd's sign was integration noise there and joint 6 stopped and slid on
     10000 times at t = 4.45015674 (the step was refused). Now: few events, none repeated at one
     instant."""
-    from harness.presets import panda
+    from harness.robots.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
     path = fmus.get(panda().with_friction(fr), version, key="panda_stick_slip")
@@ -196,7 +196,7 @@ def test_stop_indicators_that_reuse_the_last_right_hand_side_keep_the_accuracy(f
     its static limit from it. The hanging Panda, which holds joints stuck most of the time: nearly
     every indicator call is served so, and q over 3 s agrees with a run at tolerance 1e-10 as well
     as a tolerance of 1e-8 allows (4.2e-5 with every indicator computed exactly)."""
-    from harness.presets import panda
+    from harness.robots.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
     path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")

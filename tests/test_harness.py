@@ -22,11 +22,13 @@ from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
-from harness.fmu_runner import Runner
-from harness.mcap_log import JSON_SCHEMAS, PROTO, LogError, load
-from harness.presets import panda, rr
+from harness.fmu.runner import Runner
+from harness.log.load import PROTO, load
+from harness.log.read import LogError
+from harness.log.writer import JSON_SCHEMAS
 from harness.profiles import trajectory
 from harness.recordings import RECORDINGS, ROOT
+from harness.robots.presets import panda, rr
 from harness.simulate import fmu_for, simulate
 
 ROOT_DIR = Path(__file__).resolve().parent.parent
@@ -153,7 +155,7 @@ def _processes_mentioning(text: str) -> list[int]:
 
 SERVED_RUN = """
 import sys
-import harness.log_writer as lw, harness.simulate as sim
+import harness.log.background as lw, harness.simulate as sim
 assert lw.server_ready(timeout=30.0)
 print(lw._server.proc.pid, flush=True)
 sim.simulate("panda", 60.0, 1e-3, "zero", sys.argv[1], quiet=True)
@@ -231,7 +233,7 @@ def test_load_refuses_a_corrupted_data_section(rr_log, tmp_path):
 def test_manip_info_on_a_truncated_file_gives_the_readable_prefix_and_says_it_is_partial(rr_log, tmp_path):
     """Cut anywhere (inside chunks, between them, in the summary): the counts are those of the
     prefix that a full tolerant load reads, and the output says the file is partial."""
-    from harness.mcap_log import info
+    from harness.log.load import info
 
     data = rr_log.read_bytes()
     whole = info(rr_log)
@@ -337,7 +339,7 @@ def test_link_frames_follow_the_lectures_planar_geometry(rr_log):
 def writer_start(request, monkeypatch):
     """How the writer process starts: forked by the writer server (waited for until it is up), or
     forked from the simulation (the server not up yet)."""
-    import harness.log_writer as lw
+    import harness.log.background as lw
 
     if request.param == "server":
         assert lw.server_ready(timeout=30.0)
@@ -351,7 +353,7 @@ def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch, w
     exactly what the in-process writer logs, also when a block's events do not fit beside it in
     shared memory and go through the pipe; the pose channels carry every 10th point (100 Hz at
     1 ms) and the last one, off that grid here."""
-    import harness.log_writer as lw
+    import harness.log.background as lw
     import harness.simulate as sim
 
     steps = sim.BACKGROUND_STEPS + 3
@@ -384,7 +386,7 @@ def test_runs_fall_back_to_forked_writers_when_the_server_is_gone(tmp_path):
     log the same as before, and the server is not started again."""
     import signal as sig
 
-    import harness.log_writer as lw
+    import harness.log.background as lw
     import harness.simulate as sim
 
     assert lw.server_ready(timeout=30.0)
@@ -406,7 +408,7 @@ def test_runs_fall_back_to_forked_writers_when_the_server_is_gone(tmp_path):
 def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch, writer_start):
     """The writer process exits mid-run: the simulation stops with a LogError naming the log
     within a few seconds (it does not wait forever for the writer to hand blocks back)."""
-    import harness.mcap_log as ml
+    import harness.log.load as ml
     import harness.simulate as sim
     from tests import writer_faults
 
@@ -420,8 +422,8 @@ def test_a_writer_process_that_dies_is_an_error_not_a_hang(tmp_path, monkeypatch
 def test_a_writer_process_that_never_finishes_the_file_is_an_error_not_a_hang(tmp_path, monkeypatch, writer_start):
     """The writer process hangs while closing the file: simulate stops with a LogError once
     CLOSE_TIMEOUT has passed (here 1 s), and the writer is killed."""
-    import harness.log_rows as rows
-    import harness.mcap_log as ml
+    import harness.log.load as ml
+    import harness.log.rows as rows
     import harness.simulate as sim
     from tests import writer_faults
 
@@ -437,7 +439,7 @@ def test_ctrl_c_inside_the_fmus_logger_callback_is_not_lost(tmp_path, monkeypatc
     """The FMU logs its friction events through a ctypes callback; a KeyboardInterrupt raised in
     one is printed and dropped. Ctrl-C landing there (here: sent from inside the callback at every
     message) still stops the run, at the end of that step."""
-    from harness.fmu_runner import Runner
+    from harness.fmu.runner import Runner
 
     log2 = Runner._log2
 
@@ -451,3 +453,10 @@ def test_ctrl_c_inside_the_fmus_logger_callback_is_not_lost(tmp_path, monkeypatc
     with pytest.raises(KeyboardInterrupt):
         simulate("rr", 2.5, 1e-3, "zero", tmp_path / "int.mcap", sets=STICKY, quiet=True)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_the_command_lines_pose_rate_default_is_the_writers():
+    import harness.cli
+    import harness.log.writer
+
+    assert harness.cli.POSE_RATE == harness.log.writer.POSE_RATE

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from harness import Dynamics
-from harness.presets import rp
+from harness.robots.presets import rp
 
 
 def test_rp_equations_of_motion(rng):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness import CoreError, Dynamics
-from harness.presets import rr
+from harness.robots.presets import rr
 from tests.lecture import rr_mvg
 
 RTOL = 1e-10

@@ -19,8 +19,8 @@ import pytest
 from fmpy import read_model_description
 
 from harness.core import library_path
-from harness.presets import preset
-from harness.robot import Robot
+from harness.robots.presets import preset
+from harness.robots.robot import Robot
 from tests.conftest import ur5_urdf
 
 GERMAN = "de_DE.UTF-8"
@@ -103,7 +103,7 @@ def bits(stdout: str) -> dict[str, str]:
 
 
 def urdf_robot() -> Robot:
-    from harness.urdf import load_urdf
+    from harness.robots.urdf import load_urdf
 
     return load_urdf(ur5_urdf())
 
@@ -177,7 +177,7 @@ assert main(["simulate", "rr", "--stop-time", "0.5", "--step", "0.001", "--input
 
 
 def test_manip_build_and_simulate_in_a_german_python_process_are_bitwise_the_same(german, tmp_path):
-    from harness.mcap_log import load
+    from harness.log.load import load
 
     for loc in ("C", german):
         (tmp_path / loc).mkdir()

@@ -1,4 +1,4 @@
-"""Reading logs by channel and time window (harness.log_read): the same numbers as a
+"""Reading logs by channel and time window (harness.log.read): the same numbers as a
 message-by-message decode with the mcap library's own reader and protobuf, in memory that
 follows what was asked for."""
 
@@ -15,7 +15,7 @@ import pytest
 from mcap.reader import make_reader
 
 import harness
-from harness.mcap_log import PROTO, Run, iter_blocks, load, message_columns
+from harness.log.load import PROTO, Run, iter_blocks, load, message_columns
 from harness.simulate import simulate
 
 PER_STEP = ("/joint_states", "/joint_friction", "/input/tau", "/energy")
@@ -88,7 +88,7 @@ def test_a_channel_and_a_window_equal_the_full_loads_slices_bitwise(panda_log):
 
 
 def test_an_unknown_channel_is_a_clear_error(panda_log):
-    with pytest.raises(harness.mcap_log.LogError, match="no channel /nope"):
+    with pytest.raises(harness.LogError, match="no channel /nope"):
         load(panda_log, channels=["/nope"])
 
 
@@ -125,7 +125,7 @@ def test_messages_of_other_layouts_are_decoded_one_by_one(tmp_path):
 
 RSS = """
 import json, resource, sys
-import harness.mcap_log as ml
+import harness.log.load as ml
 import pandas  # noqa: F401 (imported before the baseline, as load imports it)
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 run = ml.load(sys.argv[1], channels=["/joint_states"])
@@ -153,7 +153,7 @@ def test_a_truncated_log_loads_its_prefix_with_the_same_columns(panda_log, tmp_p
     for frac in (0.1, 0.37, 0.5, 0.81, 0.999):
         cut = tmp_path / "cut.mcap"
         cut.write_bytes(data[: int(len(data) * frac)])
-        with pytest.raises(harness.mcap_log.LogError, match="not a complete"):
+        with pytest.raises(harness.LogError, match="not a complete"):
             load(cut)
         part: Run = load(cut, allow_truncated=True)
         assert part.truncated

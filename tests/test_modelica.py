@@ -11,9 +11,9 @@ import pytest
 
 rm = pytest.importorskip("rumoca")
 
-from harness.fmu_runner import Runner  # noqa: E402
-from harness.presets import rp, rr  # noqa: E402
-from harness.robot import Friction  # noqa: E402
+from harness.fmu.runner import Runner  # noqa: E402
+from harness.robots.presets import rp, rr  # noqa: E402
+from harness.robots.robot import Friction  # noqa: E402
 
 LIB = Path(__file__).resolve().parent.parent / "modelica"
 PKG = LIB / "ManipulatorDynamics"

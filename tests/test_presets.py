@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from harness import Dynamics
-from harness.dh_table import DHTableError, load_dh_table
-from harness.presets import puma560, rr
+from harness.robots.dh_table import DHTableError, load_dh_table
+from harness.robots.presets import puma560, rr
 
 
 def test_puma560_gravity_load_matches_the_robotics_toolbox():

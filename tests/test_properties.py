@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from harness import Dynamics
-from harness.urdf import load_urdf
+from harness.robots.urdf import load_urdf
 from tests.conftest import PANDA_LOCK, panda_urdf, random_chain
 
 

@@ -13,7 +13,7 @@ import pytest
 from mcap.writer import Writer
 from mcap_ros2.writer import Writer as Ros2Writer
 
-from harness.mcap_log import load
+from harness.log.load import load
 from harness.recordings import RECORDINGS, ROOT
 from harness.replay import ReplayError, replay
 from harness.simulate import simulate

@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from harness import Dynamics
-from harness.urdf import load_urdf
+from harness.robots.urdf import load_urdf
 from tests.conftest import PANDA_LOCK, panda_urdf, random_chain, ur5_urdf
 from tests.pin_ref import pin_model_from_dh, pin_model_from_urdf, reference
 

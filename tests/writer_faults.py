@@ -1,5 +1,5 @@
 """Log writers that fail, for the tests: module-level functions, so that they pickle into the
-writer server (harness.log_writer) as the real ``run_log_for`` does."""
+writer server (harness.log.background) as the real ``run_log_for`` does."""
 
 from __future__ import annotations
 

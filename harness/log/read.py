@@ -8,7 +8,7 @@ The cost follows what is asked for, not the size of the file:
 - ``load(path, channels, start, end)`` reads only the chunks that hold the chosen channels inside
   the window (the summary's chunk indexes), and in each only the chosen messages (the chunk's
   message indexes: the offset and log time of every message of a channel).
-- Messages of one fixed layout, as our per-step protobuf messages are (harness.pb_template), are
+- Messages of one fixed layout, as our per-step protobuf messages are (harness.log.templates), are
   decoded together: N messages of L bytes are an (N, L) byte array, and each double is a view of 8
   of its columns. The layout is found by walking the first message's protobuf wire format; another
   message has that layout only if its length, every byte that is not a value (tags, lengths, names)
@@ -809,7 +809,7 @@ def summary_counts(src: Source) -> tuple[dict[str, int], dict[str, tuple[int, in
 
 def json_decoder(topic: str) -> Callable[[bytes], dict[str, Any] | None]:
     def decode(data: bytes) -> dict[str, Any] | None:
-        from .mcap_log import flat_columns
+        from .load import flat_columns
 
         msg = json.loads(data)
         if topic == "/robot_description":

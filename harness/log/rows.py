@@ -7,7 +7,7 @@ row (``read_outputs``), the torque is written into the row and set on the FMU fr
 (``commit``), and the stuck flags, which change only at friction events, are recorded when they
 change (``stuck``) and filled into the rows when their block is handed over. A full block goes
 to a RunLog, in this process (``ForegroundLog``) or in a writer process through shared memory
-(``BackgroundLog``, harness.log_writer). Friction events travel with their block and keep their
+(``BackgroundLog``, harness.log.background). Friction events travel with their block and keep their
 place among the states.
 """
 
@@ -26,9 +26,10 @@ from typing import Any
 
 import numpy as np
 
-from . import log_writer
-from .log_writer import BLOCK, SLOTS, StuckChanges, fill_stuck, row_width
-from .mcap_log import LogError, RunLog
+from . import background as log_writer
+from .background import BLOCK, SLOTS, StuckChanges, fill_stuck, row_width
+from .read import LogError
+from .writer import RunLog
 
 CLOSE_TIMEOUT = 60.0  # s: for the writer to finish the file once the simulation is done (it takes ms)
 WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
@@ -134,7 +135,7 @@ class ForegroundLog(Rows):
 
 
 class BackgroundLog(Rows):
-    """Rows written by a RunLog in a writer process, on the other core (see harness.log_writer: the
+    """Rows written by a RunLog in a writer process, on the other core (see harness.log.background: the
     ring is shared memory, and the writer is forked by a server, not by this process). Per full block
     the writer gets an announcement in the ring and one ``sent`` count, and hands the slot back once
     written. ``make`` opens the RunLog in the writer; it must pickle."""

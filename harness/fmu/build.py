@@ -19,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
-from . import __version__
-from .core import library_path
-from .robot import Robot
+from .. import __version__
+from ..core import library_path
+from ..robots.robot import Robot
 
 # binaries/<platform>: FMI 2.0 names it linux64, FMI 3.0 x86_64-linux
 PLATFORM = {2: "linux64", 3: "x86_64-linux"}
@@ -355,7 +355,7 @@ def robot_from_values(
     kinds: list[tuple[str, ...]], values: dict[str, float], name: str = "robot", source: str = ""
 ) -> Robot:
     """A Robot from the FMU's parameter values by name (kinds: (type, frame) per joint)."""
-    from .robot import Friction, Joint, Link
+    from ..robots.robot import Friction, Joint, Link
 
     n = len(kinds)
 

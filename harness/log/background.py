@@ -1,5 +1,5 @@
 """The log writer process: it turns the blocks of rows that the simulation hands over (see
-harness.log_rows) into MCAP messages with a RunLog, on the other core.
+harness.log.rows) into MCAP messages with a RunLog, on the other core.
 
 The simulation and its writer share everything by file descriptor (``Fds``):
 - the ring: a memfd that both map, holding the rows, then each slot's pickled events and stuck
@@ -12,7 +12,7 @@ The simulation and its writer share everything by file descriptor (``Fds``):
 Writers are not forked from the simulation where it can be helped. Forking write-protects all of the
 simulation's memory, and each page it writes while the writer lives is then copied first. That is
 about 2,300 pages at 4.5 us each in a 10 s Panda run, 5 % of the run. Instead a small server
-(``python -m harness.log_writer FD``) forks them from its own memory. The server is started once per
+(``python -m harness.log.background FD``) forks them from its own memory. The server is started once per
 simulation process with posix_spawn, which shares nothing, and it imports the writer's modules first.
 It is started by the process's first background log, whose writer is forked from the simulation, as
 are those of the runs before the server is up (its first fraction of a second).
@@ -214,7 +214,8 @@ def serve(fd: int) -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the writers are reaped by the kernel
     sock = socket.socket(fileno=fd)
-    from . import log_rows, mcap_log, simulate  # noqa: F401 - what the writers need, imported once here
+    from . import load, writer  # noqa: F401
+    from . import rows as log_rows  # noqa: F401 - what the writers need, imported once here
 
     sock.sendall(b"R")
     while True:
@@ -239,7 +240,7 @@ class _Server:
         ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
         env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "harness.log_writer", str(theirs.fileno())],
+            [sys.executable, "-m", "harness.log.background", str(theirs.fileno())],
             pass_fds=(theirs.fileno(),),
             stdin=subprocess.DEVNULL,
             env=env,

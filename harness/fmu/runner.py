@@ -184,7 +184,7 @@ class Runner:
 
     def output_reader_at(self, vrs: Sequence[int]) -> Callable[[int], None]:
         """Like ``output_reader``, but the function writes the values to the memory at the address it is
-        given (a row of harness.log_rows' ring: the outputs go straight into the log, no copy)."""
+        given (a row of harness.log.rows' ring: the outputs go straight into the log, no copy)."""
         m = len(vrs)
         vr, fn = (C.c_uint * m)(*vrs), self._calls["get_at"][1]
 
@@ -294,7 +294,7 @@ class Runner:
                     fn(c, self._tau_vr, n, self._tau_ptr, n))  # fmt: skip
 
     def set_tau_at(self, address: int) -> None:
-        """``set_tau`` with the n torques read from memory at ``address`` (see harness.log_rows.Rows.commit)."""
+        """``set_tau`` with the n torques read from memory at ``address`` (see harness.log.rows.Rows.commit)."""
         n, fn = self.n, self._calls["set_at"][1]
         c = self.fmu.component
         self._check("set_at", fn(c, self._tau_vr, n, address) if self.version == 2 else
