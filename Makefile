@@ -7,7 +7,7 @@ PY := $(VENV)/bin/python
 BUILD := build
 APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales
 
-.PHONY: all deps venv build fmus demo recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean
+.PHONY: all deps venv build fmus demo docs-images arm-pictures recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean
 
 all: build
 
@@ -55,6 +55,20 @@ fmus: build
 
 demo: fmus
 	$(PY) -m harness.demo
+
+# The arm as every log's URDF draws it, in headless Chromium (three.js + urdf-loader from npm):
+# runs/arm-rr.png, runs/arm-panda.png. Not part of `make test`: it needs a browser.
+arm-pictures: demo
+	@command -v chromium >/dev/null || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq chromium npm >/dev/null; } || \
+	  { echo "install chromium and npm: sudo apt-get install -y chromium npm"; exit 1; }
+	cd tools/urdf-viewer && npm install --no-package-lock --no-audit --no-fund --silent
+	$(PY) -m harness.cli simulate panda --stop-time 2 --input ct --out runs/arm-panda.mcap --quiet
+	$(PY) tools/urdf-viewer/shoot.py runs/demo.mcap runs/arm-rr.png
+	$(PY) tools/urdf-viewer/shoot.py runs/arm-panda.mcap runs/arm-panda.png
+
+# The README's picture: the demo's plot as SVG (text, reproducible)
+docs-images: demo
+	$(PY) -c "from harness.plot import plot_run; plot_run('runs/demo.mcap', 'docs/images/demo.svg')"
 
 test-c: build
 	ctest --test-dir $(BUILD) --output-on-failure
@@ -106,7 +120,7 @@ test-sundials7: venv sundials7
 	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider
 
 lint: venv
-	$(PY) -m ruff check harness tests bench
+	$(PY) -m ruff check harness tests bench tools
 
 test: test-c lint test-py test-asan test-sundials7
 

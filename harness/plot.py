@@ -1,62 +1,86 @@
-"""`--plot`: q, qd, tau and friction against time, with the stuck intervals shaded."""
+"""`--plot`: q, q̇, the input torque and the friction torque against time, and below them one row
+per joint showing when it is stuck (a band in the joint's colour). Units on every axis: rad, rad/s
+and N·m for revolute joints, m, m/s and N for prismatic ones. The input panel is left out where the
+input is zero throughout."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.figure import Figure
 
-from .log.load import load
+from .log.load import Run, load
+
+matplotlib.rcParams["svg.hashsalt"] = "manip-dynamics"  # the SVG's ids fixed: the same log, the same file
+
+UNITS = {"revolute": ("rad", "rad/s", "N·m"), "prismatic": ("m", "m/s", "N")}
+
+
+def _unit(types: list[str], k: int) -> str:
+    """The axis unit: one for all joints, or both where revolute and prismatic joints mix."""
+    found = sorted({UNITS[t][k] for t in types}, key=lambda u: [UNITS["revolute"][k], UNITS["prismatic"][k]].index(u))
+    return " | ".join(found)
+
+
+def _intervals(t: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
+    """(start, width) of the runs of True in ``on`` over the samples t (each held until the next)."""
+    if not on.any():
+        return []
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    t_end = np.append(t[1:], t[-1])
+    return [(float(t[a]), float(t_end[b - 1] - t[a])) for a, b in zip(starts, stops, strict=True)]
 
 
 def plot_run(log: str | Path, png: str | Path) -> Path:
-    run = load(log)
+    fig = figure(load(log))
+    png = Path(png)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    # an SVG without a date, so that the same log gives the same file (docs/images/demo.svg)
+    fig.savefig(png, dpi=110, **({"metadata": {"Date": None}} if png.suffix == ".svg" else {}))
+    plt.close(fig)
+    return png
+
+
+def figure(run: Run) -> Figure:
+    meta = run.metadata.get("manip", {})
     t = run.t
     names = run.joint_names
+    n = len(names)
+    types = json.loads(meta.get("joint_types", "null")) or ["revolute"] * n
     q, qd = run.array("/joint_states", "q"), run.array("/joint_states", "qd")
     tau = run.array("/input/tau", "tau")
     tf = run.array("/joint_friction", "tau_friction")
     stuck = run.array("/joint_friction", "stuck").astype(bool)
-    fig, axes = plt.subplots(4, 1, sharex=True, figsize=(10, 9))
-    for ax, data, label in zip(axes, (q, qd, tau, tf), ("q", "qd", "tau", "tau_friction"), strict=True):
+    panels = [(q, "q", 0), (qd, "q̇", 1)]
+    if np.any(tau != 0):
+        panels.append((tau, "input τ", 2))
+    panels.append((tf, "friction τ_f", 2))
+    heights = [3] * len(panels) + [0.35 * n + 0.6]
+    fig, axes = plt.subplots(
+        len(panels) + 1, 1, sharex=True, figsize=(10, 2.3 * len(panels) + 0.5 * n + 1), height_ratios=heights
+    )
+    for ax, (data, label, k) in zip(axes, panels, strict=False):
         for i in range(data.shape[1]):
-            line = ax.plot(t, data[:, i], lw=1, label=names[i] if i < len(names) else f"joint {i + 1}")[0]
-            s = stuck[:, i]
-            if label == "q" and s.any():
-                ax.fill_between(
-                    t,
-                    0,
-                    1,
-                    where=s,
-                    transform=ax.get_xaxis_transform(),
-                    color=line.get_color(),
-                    alpha=0.12,
-                    step="post",
-                )
-        ax.set_ylabel(label)
+            ax.plot(t, data[:, i], lw=1, color=f"C{i}", label=f"{names[i]} [{UNITS[types[i]][k]}]")
+        ax.set_ylabel(f"{label} [{_unit(types, k)}]")
         ax.grid(alpha=0.3)
-    for ax in axes[1:]:
-        for i in range(stuck.shape[1]):
-            if stuck[:, i].any():
-                ax.fill_between(
-                    t,
-                    0,
-                    1,
-                    where=stuck[:, i],
-                    transform=ax.get_xaxis_transform(),
-                    color=f"C{i}",
-                    alpha=0.12,
-                    step="post",
-                )
-    axes[0].legend(loc="upper right", fontsize=8, ncol=min(len(names), 4))
-    axes[0].set_title(f"{run.metadata.get('manip', {}).get('robot', '')}: shaded = joint stuck")
-    axes[-1].set_xlabel("t [s]")
+    band = axes[-1]
+    for i in range(n):
+        band.broken_barh(_intervals(t, stuck[:, i]), (n - 1 - i + 0.15, 0.7), color=f"C{i}", alpha=0.8)
+    band.set_yticks([n - 1 - i + 0.5 for i in range(n)], names, fontsize=8)
+    band.set_ylim(0, n)
+    band.set_ylabel("stuck")
+    band.grid(alpha=0.3, axis="x")
+    band.set_xlabel("t [s]")
+    band.set_xlim(t[0], t[-1])
+    axes[0].legend(loc="upper right", fontsize=8, ncol=min(n, 4))
+    axes[0].set_title(f"{meta.get('robot', '')}: joint states, torques, and when each joint is stuck by friction")
     fig.tight_layout()
-    png = Path(png)
-    png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
-    return png
+    return fig

@@ -260,6 +260,7 @@ def run_metadata(
 ) -> dict[str, str]:
     return {
         "robot": robot.name, "n": str(robot.n), "joint_names": json.dumps(robot.joint_names), "source": robot.source,
+        "joint_types": json.dumps([j.type for j in robot.joints]),
         "parameters": json.dumps(sets), "fmu": session.fmu.name, "fmu_sha256": session.sha256,
         "fmi_version": f"{session.version}.0", "tolerance": str(tolerance if tolerance is not None else 1e-6),
         "step": repr(step), "stop_time": repr(stop_time), "input": profile, "harness_version": __version__,

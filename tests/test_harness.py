@@ -304,6 +304,30 @@ def test_plot_is_written(rr_log, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
+def test_the_plot_has_units_a_stuck_row_per_joint_and_no_empty_input_panel(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from harness.plot import figure
+
+    for spec, robot, panels, units in (
+        ("zero", "rr", 4, ["q [rad]", "q̇ [rad/s]", "friction τ_f [N·m]", "stuck"]),
+        ("sine:1:2", "rp", 5,
+         ["q [rad | m]", "q̇ [rad/s | m/s]", "input τ [N·m | N]", "friction τ_f [N·m | N]", "stuck"]),
+    ):
+        out = simulate(robot, 0.3, 1e-3, spec, tmp_path / f"{robot}.mcap", quiet=True).out
+        run = load(out)
+        fig = figure(run)
+        axes = fig.axes
+        assert [ax.get_ylabel() for ax in axes] == units and len(axes) == panels
+        assert [t.get_text() for t in axes[-1].get_yticklabels()] == run.joint_names
+        # a stuck joint is a band on its own row, in its own colour
+        stuck = run.array("/joint_friction", "stuck").astype(bool)
+        bands = axes[-1].collections
+        for i, coll in enumerate(bands):
+            assert bool(stuck[:, i].any()) == bool(len(coll.get_paths())), (robot, i)
+        plt.close(fig)
+
+
 def test_harness_load_gives_dataframes(rr_log):
     run = load(rr_log)
     df = run.frames["/energy"]

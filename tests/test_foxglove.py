@@ -86,3 +86,40 @@ def test_the_demo_log_carries_a_urdf_with_geometry_named_like_tf(tmp_path):
     tf_children = {c.rsplit(".", 1)[0] for c in run.frames["/tf"].columns}
     assert tf_children <= links and "world" in links
     assert root.findall(".//visual/geometry/cylinder")
+
+
+def test_the_shipped_layout_is_the_generated_one_and_plots_fields_a_log_has(tmp_path):
+    import json
+    import re
+    from pathlib import Path
+
+    from harness.foxglove_layout import layout_json
+
+    shipped = Path(__file__).resolve().parents[1] / "docs" / "foxglove-layout.json"
+    regenerate = "python -m harness.foxglove_layout > docs/foxglove-layout.json"
+    assert shipped.read_text() == layout_json(), regenerate
+    doc = json.loads(shipped.read_text())
+    panels = []
+
+    def walk(c):  # type: ignore[no-untyped-def]
+        if c.get("type") == "panel":
+            panels.append(c)
+        for it in c.get("items", []):
+            walk(it["content"])
+
+    walk(doc["content"])
+    assert {p["panelType"] for p in panels} == {"ThreeDee", "Plot", "Log"}
+    out = tmp_path / "panda.mcap"
+    simulate("panda", 0.1, 1e-3, "sine:1", out, quiet=True)
+    run = load(out)
+    paths = [s["value"] for p in panels if p["panelType"] == "Plot" for s in p["config"]["paths"]]
+    assert len(paths) == 4 * 7
+    columns = {"position": "q", "velocity": "qd", "effort": "tau"}
+    for path in paths:
+        m = re.fullmatch(r"(/[a-z_]+)\.(?:joints\[(\d)\]\.([a-z]+)|([a-z_]+)\[(\d)\])", path)
+        assert m, path
+        topic = m.group(1)
+        col = f"{columns[m.group(3)]}[{int(m.group(2)) + 1}]" if m.group(3) else f"{m.group(4)}[{int(m.group(5)) + 1}]"
+        assert col in run.frames[topic].columns, path
+    log_panel = next(p for p in panels if p["panelType"] == "Log")
+    assert log_panel["config"]["topicToRender"] == "/friction_events"
