@@ -5,9 +5,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build
-APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales
+APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales gcc-aarch64-linux-gnu gcc-mingw-w64-x86-64 \
+  qemu-user wine wine64
 
-.PHONY: all deps venv build fmus demo docs-images arm-pictures recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean
+.PHONY: all deps venv cross build fmus demo docs-images arm-pictures recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean test-fresh
 
 all: build
 
@@ -20,6 +21,10 @@ deps:
 	[ -f /usr/include/cvode/cvode.h ] || missing="$$missing libsundials-dev"; \
 	$(PYTHON) -c 'import ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
 	command -v localedef >/dev/null 2>&1 || missing="$$missing locales"; \
+	command -v aarch64-linux-gnu-gcc >/dev/null 2>&1 || missing="$$missing gcc-aarch64-linux-gnu"; \
+	command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing="$$missing gcc-mingw-w64-x86-64"; \
+	command -v qemu-aarch64 >/dev/null 2>&1 || missing="$$missing qemu-user"; \
+	command -v wine >/dev/null 2>&1 || missing="$$missing wine wine64"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing:$$missing"; \
@@ -45,9 +50,27 @@ venv: $(VENV)/.installed
 
 FMI_HEADERS = $$($(PY) -c 'import fmpy, os; print(os.path.join(os.path.dirname(fmpy.__file__), "c-code"))')
 
-build: venv
-	cmake -S fmu_src -B $(BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
-	  -DMANIP_PYTHON="$(CURDIR)/$(PY)" >/dev/null
+# SUNDIALS CVODE: the system's where it can serve (>= 6, and 7.x without MPI), else 7.1.1 built from its
+# pinned source (tools/sundials.sh says which, and why, in one line). SUNDIALS_PREFIX=<prefix> offers another.
+SUNDIALS := tools/sundials.sh
+PINNED_SUNDIALS := $(CURDIR)/build-sundials/host/install
+CHOOSE_SUNDIALS = set -e; prefix=$$($(SUNDIALS) choose $(SUNDIALS_PREFIX)); \
+	if [ "$$prefix" = "$(PINNED_SUNDIALS)" ]; then $(SUNDIALS) build host; fi
+# The FMU binaries of the cross targets (fmu_src/cmake/<toolchain>.cmake), each against the pinned
+# SUNDIALS built for it: build-cross/<platform>/manip_fmi{2,3}.{so,dll} and its fmu_master.
+CROSS := aarch64-linux:aarch64-linux-gnu x86_64-windows:x86_64-w64-mingw32
+cross: venv
+	@set -e; for t in $(CROSS); do p=$${t%%:*}; tc=$${t##*:}; \
+	  $(SUNDIALS) build $$p; \
+	  cmake -S fmu_src -B build-cross/$$p -DCMAKE_TOOLCHAIN_FILE=$(CURDIR)/fmu_src/cmake/$$tc.cmake \
+	    -DCMAKE_BUILD_TYPE=Release -DMANIP_FMU_ONLY=ON -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
+	    -DSUNDIALS_ROOT=$(CURDIR)/build-sundials/$$p/install >/dev/null; \
+	  cmake --build build-cross/$$p -j 2 >/dev/null; echo "built build-cross/$$p"; done
+
+build: venv cross
+	@$(CHOOSE_SUNDIALS); \
+	cmake -S fmu_src -B $(BUILD) -U 'SUNDIALS_*' -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
+	  -DMANIP_PYTHON="$(CURDIR)/$(PY)" -DSUNDIALS_ROOT="$$prefix" >/dev/null
 	cmake --build $(BUILD) -j 2
 
 # The presets as FMUs, FMI 2.0 and 3.0, in build/fmus/ (CMake's fmus target, part of the build)
@@ -79,7 +102,8 @@ test-py: venv build
 # The C tests and every pytest test again over a core and FMU built with AddressSanitizer and UBSan.
 ASAN_BUILD := build-asan
 test-asan: venv
-	cmake -S fmu_src -B $(ASAN_BUILD) -DCMAKE_BUILD_TYPE=Debug -DMANIP_SANITIZE=ON -DFMI_HEADERS_DIR="$(FMI_HEADERS)" >/dev/null
+	@$(CHOOSE_SUNDIALS) 2>/dev/null; cmake -S fmu_src -B $(ASAN_BUILD) -U 'SUNDIALS_*' -DCMAKE_BUILD_TYPE=Debug \
+	  -DMANIP_SANITIZE=ON -DFMI_HEADERS_DIR="$(FMI_HEADERS)" -DSUNDIALS_ROOT="$$prefix" >/dev/null
 	cmake --build $(ASAN_BUILD) -j 2
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	ctest --test-dir $(ASAN_BUILD) --output-on-failure
@@ -88,36 +112,23 @@ test-asan: venv
 	ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	$(PY) -m pytest -q -p no:cacheprovider
 
-# SUNDIALS 7 (the FMU builds with 6.x and 7.x): Debian 13's source of 7.1.1, CVODE alone, static and
-# position-independent, without MPI (Debian 13's own libsundials-dev has MPI on, which the FMU must
-# not need: see fmu_src/CMakeLists.txt), installed in build-sundials7/install.
-SUNDIALS7 := build-sundials7
-SUNDIALS7_TAR := sundials_7.1.1+dfsg1.orig.tar.xz
-SUNDIALS7_URL := http://deb.debian.org/debian/pool/main/s/sundials/$(SUNDIALS7_TAR)
-SUNDIALS7_SHA256 := 8ed409272af77e958d0ac02fd72199d8643063faf2aa61811e5c615d7db5cf8e
-sundials7: $(SUNDIALS7)/install/lib/libsundials_cvode.a
-
-$(SUNDIALS7)/install/lib/libsundials_cvode.a: | deps
-	mkdir -p $(SUNDIALS7)
-	curl -fsSL --retry 3 -o $(SUNDIALS7)/$(SUNDIALS7_TAR) $(SUNDIALS7_URL)
-	echo "$(SUNDIALS7_SHA256)  $(SUNDIALS7)/$(SUNDIALS7_TAR)" | sha256sum -c --quiet
-	tar -xJf $(SUNDIALS7)/$(SUNDIALS7_TAR) -C $(SUNDIALS7)
-	cmake -S $(SUNDIALS7)/sundials-7.1.1 -B $(SUNDIALS7)/build -DCMAKE_BUILD_TYPE=Release \
-	  -DCMAKE_INSTALL_PREFIX=$(CURDIR)/$(SUNDIALS7)/install -DBUILD_SHARED_LIBS=OFF -DBUILD_STATIC_LIBS=ON \
-	  -DCMAKE_POSITION_INDEPENDENT_CODE=ON -DENABLE_MPI=OFF -DBUILD_CVODE=ON -DBUILD_ARKODE=OFF \
-	  -DBUILD_CVODES=OFF -DBUILD_IDA=OFF -DBUILD_IDAS=OFF -DBUILD_KINSOL=OFF -DEXAMPLES_ENABLE_C=OFF \
-	  -DEXAMPLES_INSTALL=OFF -DBUILD_FORTRAN_MODULE_INTERFACE=OFF >/dev/null
-	cmake --build $(SUNDIALS7)/build -j 2 >/dev/null
-	cmake --install $(SUNDIALS7)/build >/dev/null
+# SUNDIALS 7 (the FMU builds with 6.x and 7.x): the pinned 7.1.1 (tools/sundials.sh), CVODE alone, static and
+# position-independent, without MPI, installed in build-sundials/host/install.
+sundials7: | deps
+	$(SUNDIALS) build host
 
 # The core and FMUs built against SUNDIALS 7, and the C and Python tests again over them.
 S7_BUILD := build-s7
 test-sundials7: venv sundials7
 	set -o pipefail; cmake -S fmu_src -B $(S7_BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
-	  -DCMAKE_PREFIX_PATH=$(CURDIR)/$(SUNDIALS7)/install | grep "SUNDIALS"
+	  -DSUNDIALS_ROOT=$(PINNED_SUNDIALS) | grep "SUNDIALS"
 	cmake --build $(S7_BUILD) -j 2
 	ctest --test-dir $(S7_BUILD) --output-on-failure
 	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider
+
+# The README's two commands on fresh Debian 12 and 13 roots (debootstrap; root; not part of `make test`).
+test-fresh:
+	tools/test-fresh.sh
 
 lint: venv
 	$(PY) -m ruff check harness tests bench tools
@@ -138,4 +149,4 @@ recordings: build
 	$(PY) -m harness.recordings
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(S7_BUILD) $(SUNDIALS7) $(VENV)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(S7_BUILD) build-cross build-sundials build-fresh $(VENV)

@@ -84,13 +84,24 @@ def cmd_dynamics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _platforms(text: str) -> tuple[str, ...]:
+    from .fmu.platforms import PlatformError, parse_platforms
+
+    try:
+        return parse_platforms(text)
+    except PlatformError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def cmd_build(args: argparse.Namespace) -> int:
     from .fmu.build import build_fmu
+    from .fmu.platforms import KNOWN
     from .robots.resolve import resolve
 
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
-    out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction)
-    print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation")
+    platforms = args.platform or KNOWN
+    out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction, platforms=platforms)
+    print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation, {', '.join(platforms)}")
     return 0
 
 
@@ -176,8 +187,15 @@ def _robot_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lock", action="append", default=[], metavar="JOINT=VALUE", help="URDF: lock a joint")
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with a bad argument reported in one line (`manip: error: ...`, exit status 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"manip: error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="manip", description="Manipulator dynamics: the FMU and its harness")
+    p = Parser(prog="manip", description="Manipulator dynamics: the FMU and its harness")
     p.add_argument("--version", action="version", version=f"manip {__version__}")
     sub = p.add_subparsers(dest="command")
     b = sub.add_parser("build", help="package a robot as an FMU")
@@ -189,6 +207,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("none", "smooth", "stick_slip"),
         default="stick_slip",
         help="start value of the friction_model parameter (default stick_slip)",
+    )
+    b.add_argument(
+        "--platform",
+        type=_platforms,
+        default=None,
+        help="binaries to pack, NAME[,NAME...] of x86_64-linux, aarch64-linux, x86_64-windows and source "
+        "(default: all four)",
     )
     b.set_defaults(func=cmd_build)
     s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")

@@ -46,6 +46,10 @@ static char *uri_to_path(const char *uri)
         }
     }
     *o = '\0';
+#if defined(_WIN32)
+    /* file:///C:/dir -> C:/dir (a drive letter after the URI's path slash) */
+    if (out[0] == '/' && out[1] && out[2] == ':') memmove(out, out + 1, strlen(out));
+#endif
     size_t len = strlen(out);
     while (len > 1 && out[len - 1] == '/') out[--len] = '\0';
     return out;
@@ -287,7 +291,8 @@ fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference
 {
     INSTANCE("fmi2SetRealInputDerivatives");
     if (nvr && (!vr || !order || !value)) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetRealInputDerivatives: NULL array for %zu values", nvr);
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetRealInputDerivatives: NULL array for %llu values",
+                (unsigned long long)nvr);
         return fmi2Error;
     }
     return (fmi2Status)fmu_set_input_derivatives(fi, vr, nvr, order, value);

@@ -515,8 +515,8 @@ void fmu_free_state(fmu_saved *s) { free(s); }
 fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size)
 {
     if (size < fmu_state_size(fi)) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: buffer of %zu bytes, need %zu", size,
-                fmu_state_size(fi));
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: buffer of %llu bytes, need %llu",
+                (unsigned long long)size, (unsigned long long)fmu_state_size(fi));
         return FMU_ERROR;
     }
     memcpy(buf, s, fmu_state_size(fi));
@@ -528,7 +528,8 @@ fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t si
     fmu_saved head;
     if (size != fmu_state_size(fi) || (memcpy(&head, buf, sizeof head), head.magic != STATE_MAGIC) ||
         head.n != fi->n) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %zu bytes are not a state of this FMU", size);
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %llu bytes are not a state of this FMU",
+                (unsigned long long)size);
         return FMU_ERROR;
     }
     fmu_saved *s = *out ? *out : malloc(size);

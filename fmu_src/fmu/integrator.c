@@ -304,7 +304,9 @@ int fmu_integrator_create(fmu_instance *fi)
 #endif
     cv->y = N_VNew_Serial(nx, cv->ctx);
     if (!cv->y) return fail(fi, "N_VNew_Serial", -1);
+#if !defined(MANIP_NO_SUNDIALS_KERNELS) /* bench: CMake -DMANIP_SUNDIALS_KERNELS=OFF */
     fmu_fast_nvector(cv->y);
+#endif
     double *x = N_VGetArrayPointer(cv->y);
     memcpy(x, fi->q, (size_t)n * sizeof(double));
     memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
@@ -319,10 +321,14 @@ int fmu_integrator_create(fmu_instance *fi)
         return fail(fi, "CVodeSStolerances", flag);
     cv->A = SUNDenseMatrix(nx, nx, cv->ctx);
     if (!cv->A) return fail(fi, "SUNDenseMatrix", -1);
+#if !defined(MANIP_NO_SUNDIALS_KERNELS) /* bench: CMake -DMANIP_SUNDIALS_KERNELS=OFF */
     fmu_fast_dense_matrix(cv->A);
+#endif
     cv->LS = SUNLinSol_Dense(cv->y, cv->A, cv->ctx);
     if (!cv->LS) return fail(fi, "SUNLinSol_Dense", -1);
+#if !defined(MANIP_NO_SUNDIALS_KERNELS) /* bench: CMake -DMANIP_SUNDIALS_KERNELS=OFF */
     fmu_fast_dense_solver(cv->LS);
+#endif
     if ((flag = CVodeSetLinearSolver(cv->mem, cv->LS, cv->A))) return fail(fi, "CVodeSetLinearSolver", flag);
     if ((flag = CVodeSetMaxNumSteps(cv->mem, FMU_MAX_INTERNAL_STEPS))) return fail(fi, "CVodeSetMaxNumSteps", flag);
     if (fi->max_step > 0.0 && (flag = CVodeSetMaxStep(cv->mem, fi->max_step)))

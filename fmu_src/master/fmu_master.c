@@ -246,6 +246,7 @@ int main(int argc, char **argv)
         return 3;
     }
     const char decimal_point = localeconv()->decimal_point[0];
+    printf("host_decimal_point %c\n", decimal_point);
     watcher w = {.expected = decimal_point};
     atomic_init(&w.stop, 0);
 #if defined(_WIN32)
@@ -258,7 +259,13 @@ int main(int argc, char **argv)
     void *lib = LOAD_LIBRARY(o.binary);
     double values[MAX_VARS];
     int rc = 1;
-    if (!lib) fprintf(stderr, "fmu_master: cannot load %s\n", o.binary);
+    if (!lib) {
+#if defined(_WIN32)
+        fprintf(stderr, "fmu_master: cannot load %s (error %lu)\n", o.binary, (unsigned long)GetLastError());
+#else
+        fprintf(stderr, "fmu_master: cannot load %s: %s\n", o.binary, dlerror());
+#endif
+    }
     else rc = o.fmi == 2 ? run_fmi2(lib, &o, values) : run_fmi3(lib, &o, values);
     if (o.check_thread) {
         atomic_store(&w.stop, 1);

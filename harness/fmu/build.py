@@ -22,9 +22,18 @@ from xml.sax.saxutils import quoteattr
 from .. import __version__
 from ..core import library_path
 from ..robots.robot import Robot
+from .platforms import (
+    KNOWN,
+    PLATFORMS,
+    SOURCE,
+    PlatformError,
+    binary,
+    build_description,
+    licenses,
+    source_files,
+    source_tree,
+)
 
-# binaries/<platform>: FMI 2.0 names it linux64, FMI 3.0 x86_64-linux
-PLATFORM = {2: "linux64", 3: "x86_64-linux"}
 FRICTION_MODELS = ("none", "smooth", "stick_slip")
 INTEGRATORS = ("bdf", "adams")
 
@@ -181,7 +190,15 @@ def _direct_feedthrough(v: Variable) -> bool:
     return v.name.startswith(("qdd[", "tau_friction["))
 
 
-def model_description(robot: Robot, variables: list[Variable], version: int, model_id: str, token: str) -> str:
+def _version_sources(version: int) -> dict[str, bytes]:
+    """sources/ for an FMU of one FMI version: the other version's FMI layer and headers left out."""
+    other = "fmi3" if version == 2 else "fmi2"
+    return {k: v for k, v in source_tree(fmi_headers()).items() if not k.startswith(other)}
+
+
+def model_description(
+    robot: Robot, variables: list[Variable], version: int, model_id: str, token: str, sources: list[str] = ()
+) -> str:
     used = {v.unit for v in variables if v.unit}
     inputs = [v for v in variables if v.causality == "input"]
     outputs = [v for v in variables if v.causality == "output"]
@@ -197,8 +214,14 @@ def model_description(robot: Robot, variables: list[Variable], version: int, mod
             f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
             'canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
             'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
-            'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>'
+            'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"'
+            + (">" if sources else "/>")
         )
+        if sources:  # FMI 2.0: the source files to compile (FMI 3.0: sources/buildDescription.xml)
+            L.append("    <SourceFiles>")
+            L += [f'      <File name="{f}"/>' for f in sources]
+            L.append("    </SourceFiles>")
+            L.append("  </CoSimulation>")
     else:
         L.append(
             f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(robot.name)} '
@@ -305,10 +328,30 @@ def write_archive(root: Path, out: Path) -> None:
                 z.writestr(info, p.read_bytes())
 
 
-def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "stick_slip") -> Path:
-    """Write OUT.fmu for ``robot``: FMI 2.0 or 3.0 Co-Simulation."""
+def fmi_headers() -> Path:
+    """The FMI standard's own headers, as FMPy ships them."""
+    import fmpy
+
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def build_fmu(
+    robot: Robot,
+    out: Path,
+    version: int = 2,
+    friction_model: str = "stick_slip",
+    platforms: tuple[str, ...] = KNOWN,
+) -> Path:
+    """Write OUT.fmu for ``robot``: FMI 2.0 or 3.0 Co-Simulation, with a binary for each of
+    ``platforms`` and, with "source", the sources. Everything is checked before a byte is written."""
     if version not in (2, 3):
         raise BuildError(f"--fmi must be 2 or 3, got {version}")
+    try:
+        binaries = {p: binary(version, p, fmu_library(version)) for p in platforms if p in PLATFORMS}
+        tree = _version_sources(version) if SOURCE in platforms else None
+        extra_licenses = licenses() if tree is not None else {}
+    except PlatformError as e:
+        raise BuildError(str(e)) from None
     out = Path(out)
     text = robot_file(robot, friction_model)
     digest = hashlib.sha256(f"{version}\n{text}".encode()).hexdigest()
@@ -321,10 +364,23 @@ def build_fmu(robot: Robot, out: Path, version: int = 2, friction_model: str = "
         if robot.urdf:
             (root / "resources" / "robot.urdf").write_text(robot.urdf)
         variables = describe(root / "resources", version)
-        (root / "modelDescription.xml").write_text(model_description(robot, variables, version, model_id, token))
-        (root / "binaries" / PLATFORM[version]).mkdir(parents=True)
-        shutil.copy(fmu_library(version), root / "binaries" / PLATFORM[version] / f"{model_id}.so")
-        (root / "documentation").mkdir()
+        files = source_files(tree) if tree is not None else []
+        (root / "modelDescription.xml").write_text(
+            model_description(robot, variables, version, model_id, token, files if version == 2 else [])
+        )
+        for name, lib in binaries.items():
+            folder = root / "binaries" / PLATFORMS[name].folder(version)
+            folder.mkdir(parents=True)
+            shutil.copy(lib, folder / f"{model_id}{PLATFORMS[name].suffix}")
+        if tree is not None:
+            for rel, data in tree.items():
+                (root / "sources" / rel).parent.mkdir(parents=True, exist_ok=True)
+                (root / "sources" / rel).write_bytes(data)
+            if version == 3:
+                (root / "sources" / "buildDescription.xml").write_text(build_description(model_id, files))
+        (root / "documentation" / "licenses").mkdir(parents=True)
+        for name, data in extra_licenses.items():
+            (root / "documentation" / "licenses" / name).write_bytes(data)
         (root / "documentation" / "index.html").write_text(_doc(robot, version, variables))
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp_out = out.with_suffix(".fmu.part")
