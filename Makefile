@@ -20,7 +20,7 @@ deps:
 	command -v xz >/dev/null 2>&1 || missing="$$missing xz-utils"; \
 	[ -f /usr/include/cvode/cvode.h ] || missing="$$missing libsundials-dev"; \
 	$(PYTHON) -c 'import ensurepip' >/dev/null 2>&1 || missing="$$missing python3-venv"; \
-	command -v localedef >/dev/null 2>&1 || missing="$$missing locales"; \
+	[ -f /usr/share/i18n/locales/de_DE ] || missing="$$missing locales"; \
 	command -v aarch64-linux-gnu-gcc >/dev/null 2>&1 || missing="$$missing gcc-aarch64-linux-gnu"; \
 	command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing="$$missing gcc-mingw-w64-x86-64"; \
 	command -v qemu-aarch64 >/dev/null 2>&1 || missing="$$missing qemu-user"; \
@@ -36,7 +36,7 @@ deps:
 	fi
 	@# a decimal-comma host locale for the locale tests (tests/test_locale.py skips without it)
 	@if ! locale -a 2>/dev/null | grep -qix 'de_DE\.utf-\?8'; then \
-	  if [ "$$(id -u)" = 0 ]; then localedef -i de_DE -f UTF-8 de_DE.UTF-8; \
+	  if [ "$$(id -u)" = 0 ]; then localedef -i de_DE -f UTF-8 de_DE.UTF-8 || echo "note: localedef failed: the locale tests will skip"; \
 	  else echo "note: the locale tests skip without de_DE.UTF-8: sudo localedef -i de_DE -f UTF-8 de_DE.UTF-8"; fi; \
 	fi
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import TYPE_CHECKING
 
@@ -84,6 +85,38 @@ def cmd_dynamics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _positive(what: str = "a finite number of seconds"):  # type: ignore[no-untyped-def]
+    """An argparse type: a finite number > 0 (NaN, inf, 0 and negatives refused)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+        if not (v > 0.0 and v != float("inf")):
+            raise argparse.ArgumentTypeError(f"{text} must be {what} > 0")
+        return v
+
+    return parse
+
+
+def _tolerance(text: str) -> float:
+    v = _positive("a finite number")(text)
+    if not v < 1.0:
+        raise argparse.ArgumentTypeError(f"{text} must be below 1")
+    return v
+
+
+def _check_grid(stop: float, step: float) -> int:
+    """The number of steps: the stop time must be a whole number of steps (to 1e-9 of a step)."""
+    if step > stop:
+        raise ValueError(f"--step {step:g} is longer than --stop-time {stop:g}")
+    steps = round(stop / step)
+    if abs(steps * step - stop) > 1e-9 * step:
+        raise ValueError(f"--stop-time {stop:g} is not a whole number of --step {step:g} steps ({stop / step:.6g})")
+    return steps
+
+
 def _platforms(text: str) -> tuple[str, ...]:
     from .fmu.platforms import PlatformError, parse_platforms
 
@@ -117,6 +150,8 @@ def _sets(items: list[str]) -> dict[str, float | str]:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
+
+    _check_grid(args.stop_time, args.step)
 
     from .log import background as log_writer
     from .simulate import simulate
@@ -218,8 +253,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_build)
     s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")
     s.add_argument("robot", nargs="?", default="rr", help="preset, .urdf, DH table or .fmu (default: rr)")
-    s.add_argument("--stop-time", type=float, default=2.0, help="seconds (default 2)")
-    s.add_argument("--step", type=float, default=1e-3, help="communication step in s (default 1e-3)")
+    s.add_argument("--stop-time", type=_positive(), default=2.0,
+                   help="seconds, > 0 and a whole number of steps (default 2)")
+    s.add_argument("--step", type=_positive(), default=1e-3,
+                   help="communication step in s, > 0 and at most the stop time (default 1e-3)")
     s.add_argument(
         "--input",
         default="zero",
@@ -229,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="runs/demo.mcap", help="the MCAP log (default runs/demo.mcap)")
     s.add_argument("--fmi", type=int, choices=(2, 3), default=2)
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="set an FMU parameter")
-    s.add_argument("--tolerance", type=float, help="relative tolerance (default: the FMU's, 1e-6)")
+    s.add_argument("--tolerance", type=_tolerance, help="relative tolerance in (0, 1) (default: the FMU's, 1e-6)")
     s.add_argument(
         "--pose-rate",
         type=float,
@@ -277,6 +314,9 @@ def main(argv: list[str] | None = None) -> int:
     args.argv = argv
     try:
         return int(args.func(args))
+    except BrokenPipeError:  # `manip info LOG | head`: a closed output pipe ends quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except Exception as e:
         if not isinstance(e, _known_errors()):
             raise

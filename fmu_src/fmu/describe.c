@@ -23,7 +23,7 @@ static void collect(void *env, int status, const char *cat, const char *msg)
 /* Returns 0 on success; on failure the reason is written to `err_path`'s stream (stderr if NULL). */
 __attribute__((visibility("default"))) int manip_fmu_describe(const char *resource_dir, const char *out_path)
 {
-    fmu_instance *fi = fmu_instantiate("describe", resource_dir, collect, stderr, 1);
+    fmu_instance *fi = fmu_instantiate("describe", NULL, resource_dir, collect, stderr, 1);
     if (!fi) return 1;
     FILE *f = fopen(out_path, "w");
     if (!f) { fmu_free(fi); return 2; }

@@ -69,7 +69,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
                               fmi2Boolean visible, fmi2Boolean loggingOn)
 {
-    (void)visible; (void)fmuGUID;
+    (void)visible;
     if (!functions || !functions->logger) return NULL;
     fmi2_env *env = calloc(1, sizeof *env);
     if (!env) return NULL;
@@ -85,7 +85,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     char *dir = uri_to_path(fmuResourceLocation);
-    fmu_instance *fi = fmu_instantiate(env->name, dir, fmi2_logger, env, loggingOn);
+    fmu_instance *fi = fmu_instantiate(env->name, fmuGUID, dir, fmi2_logger, env, loggingOn);
     if (!fi) {
         /* fmu_instantiate logged only if logging was on: always report why */
         if (!loggingOn)

@@ -78,7 +78,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
         size_t len = strlen(dir);
         while (len > 1 && dir[len - 1] == '/') dir[--len] = '\0';
     }
-    fmu_instance *fi = fmu_instantiate(instanceName, dir, fmi3_logger, env, loggingOn);
+    fmu_instance *fi = fmu_instantiate(instanceName, instantiationToken, dir, fmi3_logger, env, loggingOn);
     free(dir);
     if (!fi) {
         if (logMessage && !loggingOn)

@@ -150,10 +150,20 @@ static double *snapshot(const fmu_instance *fi)
     return s;
 }
 
-fmu_instance *fmu_instantiate(const char *name, const char *resource_dir, fmu_logger log, void *env, int logging_on)
+/* FNV-1a, 32 bits */
+static unsigned fnv1a(const char *text)
+{
+    unsigned h = 2166136261u;
+    for (const unsigned char *p = (const unsigned char *)(text ? text : ""); *p; ++p) h = (h ^ *p) * 16777619u;
+    return h;
+}
+
+fmu_instance *fmu_instantiate(const char *name, const char *token, const char *resource_dir, fmu_logger log, void *env,
+                              int logging_on)
 {
     fmu_instance *fi = calloc(1, sizeof *fi);
     if (!fi) return NULL;
+    fi->token_hash = fnv1a(token);
     fi->log = log;
     fi->log_env = env;
     fi->log_mask = logging_on ? (LOG_ALL & ~LOG_CALLS) : 0; /* every FMI call only on request */
@@ -431,7 +441,7 @@ fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const l
 
 /* ---- saved states ------------------------------------------------------- */
 
-#define STATE_MAGIC 0x4d4e5033u /* "MNP3" */
+#define STATE_MAGIC 0x4d4e5033u /* "MNP3": an in-memory state */
 
 struct fmu_saved {
     unsigned magic;
@@ -442,14 +452,65 @@ struct fmu_saved {
 };
 
 static size_t saved_doubles(int n) { return (size_t)7 * (size_t)n + 12; }
+static size_t saved_size(int n) { return sizeof(fmu_saved) + saved_doubles(n) * sizeof(double); }
 
-size_t fmu_state_size(const fmu_instance *fi) { return sizeof(fmu_saved) + saved_doubles(fi->n) * sizeof(double); }
+/* A serialized state: a 32-byte header of little-endian-as-stored 32-bit words, then time and the data:
+ *   "MNPS" magic, format version, n, state, friction events, token hash, CRC-32 of every other byte, 0
+ * Importers keep states on disk and send them between processes: every field is checked before use. */
+#define SERIAL_MAGIC 0x53504e4du /* "MNPS" */
+#define SERIAL_VERSION 1u
+enum { SERIAL_HEADER = 8 * 4, SERIAL_CRC_AT = 6 * 4 };
+
+size_t fmu_state_size(const fmu_instance *fi) { return SERIAL_HEADER + (1 + saved_doubles(fi->n)) * sizeof(double); }
+
+/* CRC-32 (IEEE 802.3, reflected), bitwise: states are a few hundred bytes */
+static unsigned crc32_of(const unsigned char *p, size_t len, unsigned crc)
+{
+    crc = ~crc;
+    for (size_t k = 0; k < len; ++k) {
+        crc ^= p[k];
+        for (int b = 0; b < 8; ++b) crc = (crc >> 1) ^ (0xEDB88320u & (0u - (crc & 1u)));
+    }
+    return ~crc;
+}
+
+static unsigned state_crc(const unsigned char *buf, size_t size)
+{
+    const unsigned zero = 0;
+    unsigned crc = crc32_of(buf, SERIAL_CRC_AT, 0);
+    crc = crc32_of((const unsigned char *)&zero, sizeof zero, crc);
+    return crc32_of(buf + SERIAL_CRC_AT + 4, size - SERIAL_CRC_AT - 4, crc);
+}
+
+/* A state's contents, checked before they touch the instance: NULL if valid, else what is wrong. */
+static const char *invalid_state(const fmu_instance *fi, const fmu_saved *s)
+{
+    static const char *what[] = {"time, q or qd is not finite", "an input or input derivative is not finite",
+                                 "a friction mode flag is out of range", "the FMI state is out of range",
+                                 "the friction event count is negative"};
+    const size_t n = (size_t)fi->n;
+    const double *d = s->data;
+    if (s->state != ST_INITIALIZATION && s->state != ST_STEP && s->state != ST_TERMINATED) return what[3];
+    if (s->friction_events < 0) return what[4];
+    if (!isfinite(s->time)) return what[0];
+    for (size_t k = 0; k < 2 * n; ++k)
+        if (!isfinite(d[k])) return what[0];
+    for (size_t k = 0; k < n; ++k)
+        if (d[2 * n + k] != -1.0 && d[2 * n + k] != 0.0 && d[2 * n + k] != 1.0) return what[2];
+    for (size_t k = 3 * n; k < 4 * n + 6; ++k)
+        if (!isfinite(d[k])) return what[1];
+    for (size_t k = 4 * n + 6; k < 6 * n + 6; ++k)
+        if (d[k] != 0.0 && d[k] != 1.0) return what[2];
+    for (size_t k = 6 * n + 6; k < 7 * n + 12; ++k)
+        if (!isfinite(d[k])) return what[1];
+    return NULL;
+}
 
 fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
 {
     if (fi->state != ST_STEP && fi->state != ST_INITIALIZATION && fi->state != ST_TERMINATED)
         return fmu_bad_state(fi, "GetFMUState");
-    fmu_saved *s = *out ? *out : malloc(fmu_state_size(fi));
+    fmu_saved *s = *out ? *out : malloc(saved_size(fi->n));
     if (!s) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory saving the FMU state");
         return FMU_ERROR;
@@ -486,6 +547,11 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: not a state of a %d-joint instance", fi->n);
         return FMU_ERROR;
     }
+    const char *bad = invalid_state(fi, s);
+    if (bad) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: %s", bad);
+        return FMU_ERROR;
+    }
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
     fi->state = (fmu_state)s->state;
@@ -514,27 +580,72 @@ void fmu_free_state(fmu_saved *s) { free(s); }
 
 fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size)
 {
-    if (size < fmu_state_size(fi)) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: buffer of %llu bytes, need %llu",
-                (unsigned long long)size, (unsigned long long)fmu_state_size(fi));
+    const size_t need = fmu_state_size(fi);
+    if (!s || s->magic != STATE_MAGIC || s->n != fi->n) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: not a state of a %d-joint instance", fi->n);
         return FMU_ERROR;
     }
-    memcpy(buf, s, fmu_state_size(fi));
+    if (!buf || size < need) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: buffer of %llu bytes, need %llu",
+                (unsigned long long)size, (unsigned long long)need);
+        return FMU_ERROR;
+    }
+    const unsigned head[8] = {SERIAL_MAGIC, SERIAL_VERSION, (unsigned)s->n, (unsigned)s->state,
+                              (unsigned)s->friction_events, fi->token_hash, 0u, 0u};
+    memcpy(buf, head, sizeof head);
+    memcpy(buf + SERIAL_HEADER, &s->time, sizeof(double));
+    memcpy(buf + SERIAL_HEADER + sizeof(double), s->data, saved_doubles(fi->n) * sizeof(double));
+    const unsigned crc = state_crc(buf, need);
+    memcpy(buf + SERIAL_CRC_AT, &crc, sizeof crc);
     return FMU_OK;
 }
 
 fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t size, fmu_saved **out)
 {
-    fmu_saved head;
-    if (size != fmu_state_size(fi) || (memcpy(&head, buf, sizeof head), head.magic != STATE_MAGIC) ||
-        head.n != fi->n) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %llu bytes are not a state of this FMU",
-                (unsigned long long)size);
+    const size_t need = fmu_state_size(fi);
+    unsigned head[8];
+    const char *bad = NULL;
+    if (!buf || !out) bad = "no buffer";
+    else if (size != need) bad = "the size is not that of a state of this FMU";
+    else {
+        memcpy(head, buf, sizeof head);
+        if (head[0] != SERIAL_MAGIC) bad = "no state magic (not a serialized state of this FMU)";
+        else if (head[1] != SERIAL_VERSION) bad = "an unknown format version";
+        else if (head[6] != state_crc(buf, size)) bad = "the checksum does not match (corrupted)";
+        else if (head[2] != (unsigned)fi->n) bad = "it is the state of a robot with another number of joints";
+        else if (head[5] != fi->token_hash) bad = "it is the state of another FMU (its GUID differs)";
+    }
+    if (bad) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %llu bytes refused: %s",
+                (unsigned long long)size, bad);
         return FMU_ERROR;
     }
-    fmu_saved *s = *out ? *out : malloc(size);
-    if (!s) return FMU_ERROR;
-    memcpy(s, buf, size);
-    *out = s;
+    fmu_saved *s = malloc(saved_size(fi->n)); /* checked here before it reaches *out */
+    if (!s) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory deserializing the FMU state");
+        return FMU_ERROR;
+    }
+    s->magic = STATE_MAGIC;
+    s->n = fi->n;
+    s->state = (int)head[3];
+    s->friction_events = (int)head[4];
+    memcpy(&s->time, buf + SERIAL_HEADER, sizeof(double));
+    memcpy(s->data, buf + SERIAL_HEADER + sizeof(double), saved_doubles(fi->n) * sizeof(double));
+    if ((bad = invalid_state(fi, s))) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %s", bad);
+        free(s);
+        return FMU_ERROR;
+    }
+    if (*out) { /* FMI: a state given in *out (one of ours) is overwritten */
+        if ((*out)->magic != STATE_MAGIC || (*out)->n != fi->n) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: *FMUState is not a state of this FMU");
+            free(s);
+            return FMU_ERROR;
+        }
+        memcpy(*out, s, saved_size(fi->n));
+        free(s);
+    } else {
+        *out = s;
+    }
     return FMU_OK;
 }

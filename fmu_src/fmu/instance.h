@@ -48,6 +48,7 @@ struct fmu_integrator; /* integrator.c */
 
 typedef struct fmu_instance {
     char *name;
+    unsigned token_hash; /* FNV-1a of the GUID / instantiation token: a serialized state names its FMU */
     fmu_logger log;
     void *log_env;
     unsigned log_mask;   /* enabled categories; 0 when logging is off */
@@ -86,7 +87,8 @@ typedef struct fmu_instance {
 } fmu_instance;
 
 /* Read resources/robot.txt, build the model and the variable table. */
-fmu_instance *fmu_instantiate(const char *name, const char *resource_dir, fmu_logger log, void *env, int logging_on);
+fmu_instance *fmu_instantiate(const char *name, const char *token, const char *resource_dir, fmu_logger log, void *env,
+                              int logging_on);
 void fmu_free(fmu_instance *fi);
 void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const cats[]);
 
@@ -110,7 +112,7 @@ typedef struct fmu_saved fmu_saved;
 fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **s);
 fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s);
 void fmu_free_state(fmu_saved *s);
-size_t fmu_state_size(const fmu_instance *fi);
+size_t fmu_state_size(const fmu_instance *fi); /* of a serialized state */
 fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size);
 fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t size, fmu_saved **s);
 

@@ -1,0 +1,119 @@
+"""Serialized FMU states are untrusted bytes (importers keep them on disk and send them between
+processes): every corruption is refused with Error and a message before it touches the instance,
+which then steps on as if nothing had happened. The format: a 32-byte header ("MNPS", version, n,
+FMI state, friction events, GUID hash, CRC-32 of the other bytes, 0), then t and the data."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+
+import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
+
+from harness.fmu.runner import Runner
+from harness.robots.presets import preset
+
+HEADER = 32
+
+
+def crc_of(data: bytes) -> int:
+    """The format's CRC-32 (zlib's, the IEEE polynomial) over the state with its CRC field zeroed."""
+    return zlib.crc32(data[:24] + b"\0\0\0\0" + data[28:])
+
+
+def resealed(data: bytes) -> bytes:
+    return data[:24] + struct.pack("<I", crc_of(data)) + data[28:]
+
+
+def started(fmus, name: str = "rr", version: int = 2) -> Runner:
+    r = Runner(fmus.get(preset(name), version))
+    r.initialize()
+    r.set_tau(np.full(r.n, 0.7))
+    for _ in range(20):
+        r.step(1e-3)
+    return r
+
+
+def serialize(r: Runner) -> bytes:
+    f = r.fmu
+    if r.version == 2:
+        return bytes(f.serializeFMUstate(f.getFMUstate()))
+    return bytes(f.serializeFMUState(f.getFMUState()))
+
+
+def deserialize_and_set(r: Runner, data: bytes) -> None:
+    f = r.fmu
+    if r.version == 2:
+        f.setFMUstate(f.deSerializeFMUstate(data))
+    else:
+        f.setFMUState(f.deserializeFMUState(data))
+
+
+def continuation(r: Runner, steps: int = 30) -> np.ndarray:
+    out = []
+    for _ in range(steps):
+        r.step(1e-3)
+        out.append(r.vector("q"))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_state_round_trips_through_its_bytes_bitwise(fmus, version):
+    r = started(fmus, version=version)
+    data = serialize(r)
+    assert data[:4] == b"MNPS" and struct.unpack_from("<I", data, 24)[0] == crc_of(data)
+    t0 = r.time
+    first = continuation(r)
+    r.time = t0
+    deserialize_and_set(r, data)
+    np.testing.assert_array_equal(continuation(r), first)
+
+
+def refused(r: Runner, data: bytes, name: str = "") -> str:
+    before = len(r.log)
+    with pytest.raises(FMICallException):
+        deserialize_and_set(r, data)
+    messages = " ".join(rec.message for rec in r.log[before:])
+    assert "DeserializeFMUState" in messages or "SetFMUState" in messages, (name, messages)
+    return messages
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_corrupted_truncated_and_foreign_states_are_refused_and_the_instance_steps_on(fmus, version):
+    # the other FMU first: FMPy's FMI 2 logger proxy is process-wide, the last instance gets the messages
+    foreign = serialize(started(fmus, "rp", version))  # 2 joints too: only its GUID tells
+    r = started(fmus, version=version)
+    data = serialize(r)
+    t0 = r.time
+    reference = continuation(r, 10)
+    r.time = t0
+    deserialize_and_set(r, data)  # back to t0
+    rng = np.random.default_rng(7)
+    cases: dict[str, bytes] = {}
+    for k in range(300):  # a few bytes flipped anywhere
+        b = bytearray(data)
+        for pos in rng.choice(len(b), size=int(rng.integers(1, 4)), replace=False):
+            b[pos] ^= int(rng.integers(1, 256))
+        cases[f"flip{k}"] = bytes(b)
+    for cut in (0, 1, 4, HEADER - 1, HEADER, len(data) // 2, len(data) - 1):
+        cases[f"cut{cut}"] = data[:cut]
+    cases["longer"] = data + b"\0"
+    cases["version"] = resealed(data[:4] + struct.pack("<I", 2) + data[8:])
+    cases["n"] = resealed(data[:8] + struct.pack("<I", 3) + data[12:])
+    cases["fmi state"] = resealed(data[:12] + struct.pack("<I", 7) + data[16:])
+    cases["events"] = resealed(data[:16] + struct.pack("<i", -1) + data[20:])
+    q = HEADER + 8
+    cases["nan q"] = resealed(data[:q] + struct.pack("<d", float("nan")) + data[q + 8 :])
+    cases["inf t"] = resealed(data[:HEADER] + struct.pack("<d", float("inf")) + data[HEADER + 8 :])
+    d = HEADER + 8 + 2 * 2 * 8  # dir[1] of the 2-joint arm
+    cases["dir"] = resealed(data[:d] + struct.pack("<d", 0.5) + data[d + 8 :])
+    cases["other FMU"] = foreign
+    reasons = set()
+    for name, bad in cases.items():
+        msg = refused(r, bad, name)
+        reasons.add(msg.split(":")[-1].strip())
+        assert r.time == t0, name
+    assert {"the checksum does not match (corrupted)", "it is the state of another FMU (its GUID differs)"} <= reasons
+    np.testing.assert_array_equal(continuation(r, 10), reference)  # nothing touched the instance
