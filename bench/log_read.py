@@ -3,7 +3,10 @@ of 10 s, 120 s and 600 s (sine torques, stick-slip friction; 1 kHz state channel
 beside the summary read of the mcap library itself (``get_summary``, what the mcap CLI's info does).
 
 Each measurement runs in a fresh process: wall time and the process's peak RSS (ru_maxrss), and
-the peak over that process's baseline after its imports. Run: python bench/log_read.py [SECONDS ...]
+the peak over that process's baseline after its imports; "manip info (process)" times the
+whole command from the interpreter's start (its imports included) and reports its peak RSS.
+
+Run: python bench/log_read.py [SECONDS ...]
 """
 
 from __future__ import annotations
@@ -19,6 +22,15 @@ from harness.simulate import simulate
 
 JOB = r"""
 import json, resource, sys, time
+t_process = time.perf_counter()
+if sys.argv[2] == "manip info (process)":  # the whole command: its imports and the summary read
+    import io, contextlib
+    from harness.cli import main
+    with contextlib.redirect_stdout(io.StringIO()):
+        main(["info", sys.argv[1]])
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(json.dumps({"wall": time.perf_counter() - t_process, "peak_mb": peak / 1024, "grow_mb": 0, "rows": 1}))
+    sys.exit(0)
 import pandas  # noqa: F401
 import harness.log.load as ml
 from mcap.reader import make_reader
@@ -45,7 +57,7 @@ peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"wall": wall, "peak_mb": peak / 1024, "grow_mb": (peak - base) / 1024, "rows": rows}))
 """
 
-WHAT = ("mcap get_summary", "info", "load all", "/joint_states", "1 s window")
+WHAT = ("mcap get_summary", "manip info (process)", "info", "load all", "/joint_states", "1 s window")
 
 
 def measure(path: Path, what: str, seconds: float) -> dict[str, float]:

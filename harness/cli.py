@@ -210,7 +210,7 @@ def cmd_batch(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from .log.load import info
+    from .log.info import info
 
     print(info(args.log))
     return 0
