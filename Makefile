@@ -143,10 +143,11 @@ bench: venv build
 	@[ -d /usr/include/eigen3 ] || { [ "$$(id -u)" = 0 ] && apt-get install -y -qq libeigen3-dev >/dev/null; } || \
 	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py
+	$(PY) bench/sundials_kernels.py
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build
 	$(PY) -m harness.recordings
 
 clean:
-	rm -rf $(BUILD) $(ASAN_BUILD) $(S7_BUILD) build-cross build-sundials build-fresh $(VENV)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(S7_BUILD) build-cross build-sundials build-fresh build-bench $(VENV)

@@ -28,8 +28,15 @@ for suite in "${@:-bookworm trixie}"; do
         "$s" "$root" "$MIRROR" >"$OUT/$s.debootstrap.log" 2>&1 || { echo "$s: debootstrap failed" >&2; status=1; continue; }
     fi
     boot=$(( $(date +%s) - start ))
+    # the machine's network settings: its resolver, its pip settings and the local CA certificates
+    # that every machine here trusts (a fresh machine of this kind has them too)
     cp /etc/resolv.conf "$root/etc/resolv.conf"
     [ -f /etc/pip.conf ] && cp /etc/pip.conf "$root/etc/pip.conf"
+    if compgen -G "/usr/local/share/ca-certificates/*.crt" >/dev/null; then
+      mkdir -p "$root/usr/local/share/ca-certificates"
+      cp /usr/local/share/ca-certificates/*.crt "$root/usr/local/share/ca-certificates/"
+      chroot "$root" update-ca-certificates >/dev/null 2>&1 || true
+    fi
     rm -rf "$root/work" && mkdir -p "$root/work"
     git clone -q "$ROOT" "$root/work/manip" && git -C "$root/work/manip" checkout -q "$HEAD"
     mount --bind /dev "$root/dev"; mount -t proc proc "$root/proc"; mount -t sysfs sys "$root/sys"
