@@ -313,7 +313,9 @@ def main(argv: list[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
     args.argv = argv
     try:
-        return int(args.func(args))
+        rc = int(args.func(args))
+        sys.stdout.flush()  # here, where a closed pipe is caught, not in the interpreter's exit
+        return rc
     except BrokenPipeError:  # `manip info LOG | head`: a closed output pipe ends quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1

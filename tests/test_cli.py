@@ -3,6 +3,7 @@ must be, with exit status 2 and no traceback; a closed output pipe ends quietly.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -47,9 +48,14 @@ def test_a_bad_invocation_is_one_line_and_exit_status_2(tmp_path, args, message)
     assert list(tmp_path.iterdir()) == [], "nothing is written"
 
 
-def test_a_closed_output_pipe_ends_quietly():
+@pytest.mark.parametrize("buffered", [True, False])
+def test_a_closed_output_pipe_ends_quietly(buffered):
+    """Buffered (a pipe's default: the write fails at the final flush) and unbuffered (PYTHONUNBUFFERED)."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONUNBUFFERED"}
+    if not buffered:
+        env["PYTHONUNBUFFERED"] = "1"
     p = subprocess.Popen([sys.executable, "-m", "harness.cli", "info", str(LOG)], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE)  # fmt: skip
+                         stderr=subprocess.PIPE, env=env)  # fmt: skip
     p.stdout.close()  # the reader went away before the first line, as `| head -0` does
     err = p.stderr.read().decode()
     p.wait(timeout=60)
