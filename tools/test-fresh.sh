@@ -49,7 +49,12 @@ for suite in "${@:-bookworm trixie}"; do
       >"$log" 2>&1
     rc=$?
     set -e
-    umount "$root/tmp" "$root/sys" "$root/proc" "$root/dev"
+    # what the run left behind inside the root (wineserver, a log writer): stopped before unmounting
+    for p in /proc/[0-9]*; do
+      [ "$(readlink "$p/root" 2>/dev/null)" = "$root" ] && kill -9 "${p#/proc/}" 2>/dev/null || true
+    done
+    sleep 1
+    umount -l "$root/tmp" "$root/sys" "$root/proc" "$root/dev" || true
     total=$(( $(date +%s) - t0 ))
     echo "$s ($(. "$root/etc/os-release"; echo "$PRETTY_NAME")): rc=$rc, debootstrap ${boot} s, make demo + make test ${total} s, HEAD $HEAD" \
       | tee -a "$OUT/summary.txt"
