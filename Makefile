@@ -120,7 +120,7 @@ sundials7: | deps
 # The core and FMUs built against SUNDIALS 7, and the C and Python tests again over them.
 S7_BUILD := build-s7
 test-sundials7: venv sundials7
-	set -o pipefail; cmake -S fmu_src -B $(S7_BUILD) -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
+	set -o pipefail; cmake -S fmu_src -B $(S7_BUILD) -U 'SUNDIALS_*' -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
 	  -DSUNDIALS_ROOT=$(PINNED_SUNDIALS) | grep "SUNDIALS"
 	cmake --build $(S7_BUILD) -j 2
 	ctest --test-dir $(S7_BUILD) --output-on-failure

@@ -90,9 +90,11 @@ build() {  # TARGET
     if [ -f "$OUT/$target/install/include/cvode/cvode.h" ]; then return 0; fi
     fetch "$OUT/$SUNDIALS_TARBALL"
     [ -d "$src" ] || tar -xJf "$OUT/$SUNDIALS_TARBALL" -C "$OUT"
-    # -ffp-contract=off as for the FMU itself (fmu_src/CMakeLists.txt): the same rounding on every target
+    # -ffp-contract=off as for the FMU itself (fmu_src/CMakeLists.txt): the same rounding on every target;
+    # logging level 0: CVODE's logger would print warnings to the host's stderr (the FMU reports through
+    # the importer's logger)
     cmake -S "$src" -B "$OUT/$target/build" "${toolchain[@]}" -DCMAKE_BUILD_TYPE=Release \
-        -DCMAKE_C_FLAGS="-ffp-contract=off" \
+        -DCMAKE_C_FLAGS="-ffp-contract=off" -DSUNDIALS_LOGGING_LEVEL=0 \
         -DCMAKE_INSTALL_PREFIX="$OUT/$target/install" -DCMAKE_INSTALL_LIBDIR=lib \
         -DBUILD_SHARED_LIBS=OFF -DBUILD_STATIC_LIBS=ON -DCMAKE_POSITION_INDEPENDENT_CODE=ON -DENABLE_MPI=OFF \
         -DBUILD_CVODE=ON -DBUILD_ARKODE=OFF -DBUILD_CVODES=OFF -DBUILD_IDA=OFF -DBUILD_IDAS=OFF -DBUILD_KINSOL=OFF \
