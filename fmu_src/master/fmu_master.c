@@ -119,7 +119,7 @@ static int parse_args(int argc, char **argv, options *o)
 /* ---- a second host thread that must keep the host's locale ------------------------- */
 
 typedef struct {
-    atomic_int stop;
+    atomic_int stop, running;
     char expected;
     long reads, changed;
 } watcher;
@@ -135,14 +135,20 @@ static void watch_once(watcher *w)
 static DWORD WINAPI watch(LPVOID arg)
 {
     watcher *w = arg;
-    while (!atomic_load(&w->stop)) watch_once(w);
+    do {
+        watch_once(w);
+        atomic_store(&w->running, 1);
+    } while (!atomic_load(&w->stop));
     return 0;
 }
 #else
 static void *watch(void *arg)
 {
     watcher *w = arg;
-    while (!atomic_load(&w->stop)) watch_once(w);
+    do {
+        watch_once(w);
+        atomic_store(&w->running, 1);
+    } while (!atomic_load(&w->stop));
     return NULL;
 }
 #endif
@@ -249,6 +255,7 @@ int main(int argc, char **argv)
     printf("host_decimal_point %c\n", decimal_point);
     watcher w = {.expected = decimal_point};
     atomic_init(&w.stop, 0);
+    atomic_init(&w.running, 0);
 #if defined(_WIN32)
     HANDLE thread = NULL;
     if (o.check_thread && !(thread = CreateThread(NULL, 0, watch, &w, 0, NULL))) return 1;
@@ -256,6 +263,9 @@ int main(int argc, char **argv)
     pthread_t thread;
     if (o.check_thread && pthread_create(&thread, NULL, watch, &w)) return 1;
 #endif
+    /* the watcher reads before the FMU is loaded, and goes on reading while it runs */
+    while (o.check_thread && !atomic_load(&w.running)) {
+    }
     void *lib = LOAD_LIBRARY(o.binary);
     double values[MAX_VARS];
     int rc = 1;
