@@ -113,7 +113,7 @@ def flat_columns(fields: dict[str, Any]) -> dict[str, Any]:
 
 
 def decoders_for(src: Any, chosen: dict[int, Channel]) -> dict[int, Any]:
-    """A log_read.ChannelDecoder per channel we can decode (protobuf of PROTO, JSON); Log raw."""
+    """A harness.log.read ChannelDecoder per channel we can decode (protobuf of PROTO, JSON); Log raw."""
     from .read import ChannelDecoder, json_decoder, namer_for
 
     out = {}
