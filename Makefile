@@ -6,9 +6,10 @@ VENV := .venv
 PY := $(VENV)/bin/python
 BUILD := build
 APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales gcc-aarch64-linux-gnu gcc-mingw-w64-x86-64 \
-  qemu-user wine wine64
+  qemu-user wine wine64 valgrind openssl
 
-.PHONY: all deps venv cross build fmus demo docs-images arm-pictures recordings test test-c test-py test-asan test-sundials7 sundials7 lint bench clean test-fresh
+.PHONY: all deps venv cross build fmus demo docs-images arm-pictures recordings test test-c test-py asan-build test-asan \
+  fuzz soak test-sundials7 sundials7 lint bench clean test-fresh
 
 all: build
 
@@ -25,6 +26,8 @@ deps:
 	command -v x86_64-w64-mingw32-gcc >/dev/null 2>&1 || missing="$$missing gcc-mingw-w64-x86-64"; \
 	command -v qemu-aarch64 >/dev/null 2>&1 || missing="$$missing qemu-user"; \
 	command -v wine >/dev/null 2>&1 || missing="$$missing wine wine64"; \
+	command -v valgrind >/dev/null 2>&1 || missing="$$missing valgrind"; \
+	command -v openssl >/dev/null 2>&1 || missing="$$missing openssl"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing:$$missing"; \
@@ -101,16 +104,28 @@ test-py: venv build
 
 # The C tests and every pytest test again over a core and FMU built with AddressSanitizer and UBSan.
 ASAN_BUILD := build-asan
-test-asan: venv
+ASAN_ENV = MANIP_CORE_LIB=$(CURDIR)/$(ASAN_BUILD)/libmanipcore.so \
+	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" \
+	ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1
+asan-build: venv
 	@$(CHOOSE_SUNDIALS) 2>/dev/null; cmake -S fmu_src -B $(ASAN_BUILD) -U 'SUNDIALS_*' -DCMAKE_BUILD_TYPE=Debug \
 	  -DMANIP_SANITIZE=ON -DFMI_HEADERS_DIR="$(FMI_HEADERS)" -DSUNDIALS_ROOT="$$prefix" >/dev/null
 	cmake --build $(ASAN_BUILD) -j 2
+
+test-asan: asan-build
 	ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
 	ctest --test-dir $(ASAN_BUILD) --output-on-failure
-	MANIP_CORE_LIB=$(CURDIR)/$(ASAN_BUILD)/libmanipcore.so \
-	LD_PRELOAD="$$(gcc -print-file-name=libasan.so) $$(gcc -print-file-name=libubsan.so)" \
-	ASAN_OPTIONS=detect_leaks=0:halt_on_error=1 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
-	$(PY) -m pytest -q -p no:cacheprovider
+	$(ASAN_ENV) $(PY) -m pytest -q -p no:cacheprovider
+
+# FMI call sequences fuzzed over the ASan/UBSan build, long: FUZZ_CALLS per FMU, for a revolute and a
+# prismatic arm in FMI 2 and 3 (tests/fmi_fuzz.py; `make test` runs 100,000 calls, twice).
+FUZZ_CALLS ?= 500000
+FUZZ_SEED ?= 1
+fuzz: asan-build
+	@mkdir -p $(ASAN_BUILD)/fuzz; for r in rr rp; do for v in 2 3; do \
+	  $(ASAN_ENV) $(PY) -m harness.cli build $$r \
+	    -o $(ASAN_BUILD)/fuzz/$$r-fmi$$v.fmu --fmi $$v --platform x86_64-linux >/dev/null || exit 1; done; done
+	$(ASAN_ENV) $(PY) -m tests.fmi_fuzz $(ASAN_BUILD)/fuzz/*.fmu --calls $(FUZZ_CALLS) --seed $(FUZZ_SEED)
 
 # SUNDIALS 7 (the FMU builds with 6.x and 7.x): the pinned 7.1.1 (tools/sundials.sh), CVODE alone, static and
 # position-independent, without MPI, installed in build-sundials/host/install.
@@ -125,6 +140,11 @@ test-sundials7: venv sundials7
 	cmake --build $(S7_BUILD) -j 2
 	ctest --test-dir $(S7_BUILD) --output-on-failure
 	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider
+
+# The long runs (tests/soak.py): 10,000 FMU cycles in the C master with flat memory, valgrind over
+# 1,000, and a 5,000-run batch on two workers (`make test` runs short versions).
+soak: build
+	$(PY) -m tests.soak
 
 # The README's two commands on fresh Debian 12 and 13 roots (debootstrap; root; not part of `make test`).
 test-fresh:

@@ -29,8 +29,12 @@ DIR/summary.parquet (one row per run) is written at the end, and also on Ctrl-C.
 run's settings, q_final[i], qd_final[i], max_abs_qdd, friction_energy_loss and input_work (integrals
 of tau_f . qd and tau . qd, trapezoid rule), energy_initial and energy_final (kinetic + potential:
 their change is input_work - friction_energy_loss), friction_events, the times (fmu_wall_s: the FMU run;
-wall_s: the whole run on the worker; worker_setup_s: the worker's one-time setup, on its first run) and the
-status.
+wall_s: the whole run on the worker; worker_setup_s: the worker's one-time setup, on its first run), the
+worker's pid and resident memory after the run (worker_rss_mb) and the status.
+
+A spec is data: it names robots, numbers and input files, never code. An fmu = path is read for its robot
+description; the workers run an FMU built from this installation's binaries. Results are written inside
+DIR only, under the run hashes of the spec: a result under any other id is refused.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ import hashlib
 import itertools
 import json
 import os
+import re
 import tempfile
 import time
 import tomllib
@@ -70,6 +75,14 @@ SPEC_KEYS = {
 
 class SpecError(ValueError):
     pass
+
+
+class BatchError(RuntimeError):
+    pass
+
+
+MAX_SPEC_BYTES = 1 << 20
+SCHEDULER_TIMEOUT = "20s"
 
 
 @dataclass(frozen=True)
@@ -110,9 +123,15 @@ def _sample(rng: np.random.Generator, name: str, d: dict[str, Any]) -> float:
 def load_spec(path: str | Path) -> Batch:
     path = Path(path)
     try:
+        if path.is_dir():
+            raise SpecError(f"{path}: is a directory, not a batch spec")
+        if path.stat().st_size > MAX_SPEC_BYTES:
+            raise SpecError(f"{path}: larger than {MAX_SPEC_BYTES >> 20} MB: not a batch spec")
         spec = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise SpecError(f"{path}: no such file") from None
+    except UnicodeDecodeError:
+        raise SpecError(f"{path}: not a text file (a batch spec is TOML)") from None
     except tomllib.TOMLDecodeError as e:
         raise SpecError(f"{path}: {e}") from None
     unknown = set(spec) - SPEC_KEYS
@@ -251,7 +270,18 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
             tmp.unlink()
     row["wall_s"] = time.perf_counter() - t0 - setup
     row["worker_setup_s"] = setup
+    row["worker_pid"] = os.getpid()
+    row["worker_rss_mb"] = resident_mb()
     return row
+
+
+def resident_mb() -> float:
+    """This process's resident memory now, in MiB (Linux; NaN elsewhere): flat over a worker's runs."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[1])
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+    return pages * os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
 def run_chunk(fmu_bytes: bytes, sha: str, runs: list[RunSpec]) -> list[dict[str, Any]]:
@@ -282,7 +312,16 @@ def _write_summary(out: Path) -> Path:
     return path
 
 
-def _save(out: Path, row: dict[str, Any]) -> None:
+RUN_ID = re.compile(r"[0-9a-f]{12}")
+
+
+def _save(out: Path, row: dict[str, Any], ids: set[str]) -> None:
+    """A run's result and log, inside DIR only: its id must be one of this batch's run hashes (a worker,
+    or a scheduler shared with others, could send anything)."""
+    rid = row.get("run")
+    if not isinstance(rid, str) or not RUN_ID.fullmatch(rid) or rid not in ids:
+        raise BatchError(f"a worker returned a result for run {str(rid)[:40]!r}, which is not a run of this batch: "
+                         "refused (nothing was written for it)")
     data = row.pop("_mcap", None)
     if data is not None:
         (out / "runs" / f"{row['run']}.mcap").write_bytes(data)
@@ -300,7 +339,8 @@ def run_batch(
 ) -> pd.DataFrame:
     """Run every run of the spec not finished yet; returns the summary (also DIR/summary.parquet).
     workers = 0 runs serially in this process (no Dask)."""
-    from .simulate import fmu_for
+    from .fmu.build import robot_of_fmu
+    from .simulate import fmu_for, fmu_for_robot
 
     batch = load_spec(spec_path)
     out = Path(out)
@@ -308,7 +348,15 @@ def run_batch(
     (out / "results").mkdir(parents=True, exist_ok=True)
     done = {p.stem.removesuffix(".json") for p in (out / "results").glob("*.json")}
     todo = [r for r in batch.runs if r.id not in done]
-    fmu, _ = fmu_for(batch.robot, batch.fmi)
+    ids = {r.id for r in batch.runs}
+    # A spec is data: an fmu = path is read for its robot, and the workers run an FMU built from this
+    # installation's own binaries, never binaries that came with the spec.
+    if batch.robot.endswith(".fmu"):
+        if not Path(batch.robot).is_file():
+            raise SpecError(f"{spec_path}: fmu = {batch.robot!r} does not exist")
+        fmu, _ = fmu_for_robot(robot_of_fmu(Path(batch.robot)), batch.fmi)
+    else:
+        fmu, _ = fmu_for(batch.robot, batch.fmi)
     fmu_bytes = fmu.read_bytes()
     sha = hashlib.sha256(fmu_bytes).hexdigest()
     bar = tqdm(total=len(batch.runs), initial=len(batch.runs) - len(todo), unit="run", disable=quiet, desc="batch")
@@ -317,15 +365,18 @@ def run_batch(
         if workers == 0:
             t_runs = time.perf_counter()
             for r in todo:
-                _save(out, run_one(fmu_bytes, sha, r))
+                _save(out, run_one(fmu_bytes, sha, r), ids)
                 bar.update()
             run_wall = time.perf_counter() - t_runs
         else:
             from dask.distributed import Client, LocalCluster, as_completed
 
             cluster = None
-            if scheduler:
-                client = Client(scheduler)
+            if scheduler:  # tls:// takes its certificates from Dask's configuration (docs/batch.md)
+                try:
+                    client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+                except Exception as e:  # OSError, TimeoutError, and Dask's TypeError for TLS without certificates
+                    raise BatchError(f"--scheduler {scheduler}: cannot connect: {str(e).splitlines()[0]}") from None
             else:
                 cluster = LocalCluster(
                     n_workers=workers or os.cpu_count() or 1,
@@ -346,7 +397,7 @@ def run_batch(
                 ]
                 for fut in as_completed(futures):
                     for row in fut.result():
-                        _save(out, row)
+                        _save(out, row, ids)
                         bar.update()
                 run_wall = time.perf_counter() - t_runs
             finally:
@@ -355,9 +406,9 @@ def run_batch(
                 client.close()
                 if cluster is not None:
                     cluster.close()
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, BatchError):
         bar.close()
-        _write_summary(out)
+        _write_summary(out)  # what has finished is kept
         raise
     bar.close()
     _write_summary(out)

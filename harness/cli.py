@@ -24,6 +24,7 @@ ERRORS = {
     "harness.fmu.runner": "FMUError",
     "harness.log.read": "LogError",
     "harness.profiles": "ProfileError",
+    "harness.batch": "BatchError",
 }
 
 
@@ -36,15 +37,62 @@ def _known_errors() -> tuple[type[BaseException], ...]:
     return tuple(found)
 
 
+def _number(text: str, flag: str) -> float:
+    """A finite number given on the command line, or a one-line error naming its option."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise ValueError(f"{flag}: {text!r} is not a number") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise ValueError(f"{flag}: {text} must be a finite number")
+    return v
+
+
 def _floats(text: str | None, n: int, name: str) -> np.ndarray:
     import numpy as np
 
     if text is None:
         return np.zeros(n)
-    vals = np.array([float(v) for v in text.replace(",", " ").split()])
+    vals = np.array([_number(v, f"--{name}") for v in text.replace(",", " ").split()])
     if vals.shape != (n,):
         raise ValueError(f"--{name} needs {n} values, got {len(vals)}")
     return vals
+
+
+def _writable(path: str, flag: str, suffix: str | None = None) -> str:
+    """An output file, checked before any work: not a directory, its folder made, writable."""
+    from pathlib import Path
+
+    p = Path(path)
+    if suffix and p.suffix.lower() != suffix:
+        raise ValueError(f"{flag}: {path!r} must end in {suffix}")
+    if p.is_dir():
+        raise ValueError(f"{flag}: {path!r} is a directory")
+    folder = p.parent
+    while not folder.exists() and folder != folder.parent:  # the folders to make: made by the run, not here
+        folder = folder.parent
+    if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{flag}: cannot write {path!r}: {str(folder)!r} is not a writable directory")
+    if folder == p.parent:
+        existed = p.exists()
+        try:
+            with open(p, "ab"):
+                pass
+            if not existed:
+                p.unlink()
+        except OSError as e:
+            raise ValueError(f"{flag}: cannot write {path!r}: {e.strerror or e}") from None
+    return path
+
+
+def _scheduler(text: str) -> str:
+    """--scheduler: a Dask address, SCHEME://HOST:PORT (tcp, tls, ...)."""
+    scheme, sep, rest = text.partition("://")
+    host, colon, port = rest.rpartition(":")
+    known = scheme in ("tcp", "tls", "ws", "wss", "inproc", "ucx")
+    if not sep or not known or not colon or not host or not port.isdigit():
+        raise argparse.ArgumentTypeError(f"{text!r} is not a Dask scheduler address (tcp://HOST:PORT or tls://HOST:PORT)")
+    return text
 
 
 def _pairs(items: list[str], flag: str, what: str) -> dict[str, str]:
@@ -59,7 +107,7 @@ def _pairs(items: list[str], flag: str, what: str) -> dict[str, str]:
 
 
 def _lock(items: list[str]) -> dict[str, float]:
-    return {k: float(v) for k, v in _pairs(items, "--lock", "JOINT").items()}
+    return {k: _number(v, f"--lock {k}") for k, v in _pairs(items, "--lock", "JOINT").items()}
 
 
 def cmd_dynamics(args: argparse.Namespace) -> int:
@@ -107,10 +155,15 @@ def _tolerance(text: str) -> float:
     return v
 
 
+MAX_STEPS = 10**9  # a billion steps is days of computing and a terabyte of log: surely a typo
+
+
 def _check_grid(stop: float, step: float) -> int:
     """The number of steps: the stop time must be a whole number of steps (to 1e-9 of a step)."""
     if step > stop:
         raise ValueError(f"--step {step:g} is longer than --stop-time {stop:g}")
+    if stop / step > MAX_STEPS:
+        raise ValueError(f"--stop-time {stop:g} / --step {step:g} is {stop / step:.3g} steps: at most {MAX_STEPS:.0e}")
     steps = round(stop / step)
     if abs(steps * step - stop) > 1e-9 * step:
         raise ValueError(f"--stop-time {stop:g} is not a whole number of --step {step:g} steps ({stop / step:.6g})")
@@ -131,6 +184,7 @@ def cmd_build(args: argparse.Namespace) -> int:
     from .fmu.platforms import KNOWN
     from .robots.resolve import resolve
 
+    _writable(args.output, "-o/--output", ".fmu")
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
     platforms = args.platform or KNOWN
     out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction, platforms=platforms)
@@ -144,6 +198,8 @@ def _sets(items: list[str]) -> dict[str, float | str]:
         try:
             out[name] = float(val)
         except ValueError:
+            if not val.isidentifier():
+                raise ValueError(f"--set {name}: {val!r} is neither a number nor an enumeration item") from None
             out[name] = val  # enumerations by name: friction_model=smooth
     return out
 
@@ -152,6 +208,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     _check_grid(args.stop_time, args.step)
+    _writable(args.out, "--out")
+    if args.plot:
+        _writable(args.plot, "--plot")
 
     from .log import background as log_writer
     from .simulate import simulate
@@ -182,6 +241,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay
 
+    _writable(args.out, "--out")
     err = replay(
         args.log,
         args.robot,
@@ -203,6 +263,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 def cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
 
+    if args.workers is not None and args.workers < 0:
+        raise ValueError(f"--workers: {args.workers} must be >= 0 (0: serially, in this process)")
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise ValueError(f"--out: {args.out!r} is not a directory")
     df = run_batch(args.spec, args.out, args.workers, args.scheduler, args.quiet)
     ok = int((df["status"] == "ok").sum()) if not df.empty else 0
     print(f"{args.out}/summary.parquet: {len(df)} runs, {ok} ok, {len(df) - ok} failed")
@@ -291,7 +355,12 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("spec", help="the batch spec (TOML; see harness/batch.py)")
     bt.add_argument("--out", required=True, help="output directory: runs/, results/, summary.parquet")
     bt.add_argument("--workers", type=int, help="LocalCluster worker processes (default: one per core; 0: serial)")
-    bt.add_argument("--scheduler", help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    bt.add_argument(
+        "--scheduler",
+        type=_scheduler,
+        help="address of an existing Dask scheduler, e.g. tcp://10.0.0.5:8786, or tls://... with the TLS settings "
+        "of Dask's configuration (docs/batch.md)",
+    )
     bt.add_argument("--quiet", action="store_true")
     bt.set_defaults(func=cmd_batch)
     i = sub.add_parser("info", help="print the robot, duration, channels and metadata of a run log")

@@ -37,6 +37,8 @@ def _values(text: str, n: int, what: str) -> np.ndarray:
         vals = np.array([float(v) for v in text.split(",")])
     except ValueError:
         raise ProfileError(f"{what}: expected numbers, got {text!r}") from None
+    if not np.all(np.isfinite(vals)):
+        raise ProfileError(f"{what}: {text!r}: the values must be finite")
     if vals.size == 1:
         return np.full(n, vals[0])
     if vals.size != n:
@@ -46,9 +48,12 @@ def _values(text: str, n: int, what: str) -> np.ndarray:
 
 def _float(text: str, what: str) -> float:
     try:
-        return float(text)
+        v = float(text)
     except ValueError:
         raise ProfileError(f"{what}: expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise ProfileError(f"{what}: {text!r} must be a finite number")
+    return v
 
 
 def parse(spec: str, model: Callable[[], Dynamics], q0: np.ndarray, stop_time: float) -> Profile:

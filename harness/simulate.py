@@ -64,7 +64,11 @@ def fmu_for(
         if not path.exists():
             raise FileNotFoundError(f"FMU {spec!r} does not exist")
         return path, robot_of_fmu(path)
-    robot = resolve(spec, tip=tip, lock=lock)
+    return fmu_for_robot(resolve(spec, tip=tip, lock=lock), version)
+
+
+def fmu_for_robot(robot: Robot, version: int) -> tuple[Path, Robot]:
+    """The FMU of a robot, built from this installation's binaries (and cached)."""
     lib = library_path().parent / f"manip_fmi{version}.so"
     key = hashlib.sha256(f"{version}\n{robot_file(robot)}\n{lib.stat().st_mtime_ns}".encode()).hexdigest()[:16]
     path = CACHE / f"{robot.name}-fmi{version}-{key}.fmu"
@@ -312,6 +316,16 @@ def run_log_for(
     return RunLog(out, joint_names, link_frames, root, meta, urdf=urdf, dyn=Dynamics(model), pose_every=pose_every)
 
 
+def _check_enumerations(sets: dict[str, float | str]) -> None:
+    """Enumeration parameters by item name, checked before a log is opened."""
+    from .fmu.runner import FRICTION_MODELS, INTEGRATORS
+
+    for name, items in (("friction_model", FRICTION_MODELS), ("integrator", INTEGRATORS)):
+        v = sets.get(name)
+        if isinstance(v, str) and v not in items:
+            raise ValueError(f"--set {name}: {v!r} is not one of {', '.join(items)}")
+
+
 def simulate(
     spec: str = DEFAULT_ROBOT,
     stop_time: float = 2.0,
@@ -328,6 +342,7 @@ def simulate(
     pose_rate: float = POSE_RATE,
 ) -> Result:
     sets = dict(sets or {})
+    _check_enumerations(sets)
     long_run = round(stop_time / step) >= BACKGROUND_STEPS
     fmu, robot = fmu_for(spec, version)
     model_robot = apply_sets(robot, {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")})

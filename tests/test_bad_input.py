@@ -48,21 +48,22 @@ def test_inertia_breaks_triangle_inequality():
 def test_nan_or_inf_in_any_field(bad):
     base = rr()
     cases = {
-        r"link\[1\]\.mass": with_link(base, 0, mass=bad),
-        r"link\[2\]\.com\[3\]": with_link(base, 1, com=(0.0, 0.0, bad)),
-        r"link\[1\]\.inertia\[4\]": with_link(base, 0, inertia=(0.0, 0.0, 0.0, bad, 0.0, 0.0)),
-        r"joint\[2\]\.a": with_joint(base, 1, a=bad),
-        r"joint\[1\]\.theta": with_joint(base, 0, theta=bad),
-        r"joint\[1\]\.armature": with_joint(base, 0, armature=bad),
-        r"joint\[2\]\.viscous": with_joint(base, 1, friction=Friction(viscous=bad)),
-        r"joint\[2\]\.xyz": with_joint(base, 1, xyz=(bad, 0.0, 0.0)),
-        "gravity": replace(base, gravity=(0.0, bad, 0.0)),
-        "tool": replace(base, tool_xyz=(bad, 0.0, 0.0)),
-        "payload_mass": replace(base, payload_mass=bad),
+        r"link\[1\]\.mass": lambda: with_link(base, 0, mass=bad),
+        r"link\[2\]\.com\[3\]": lambda: with_link(base, 1, com=(0.0, 0.0, bad)),
+        r"link\[1\]\.inertia\[4\]": lambda: with_link(base, 0, inertia=(0.0, 0.0, 0.0, bad, 0.0, 0.0)),
+        r"joint\[2\]\.a": lambda: with_joint(base, 1, a=bad),
+        r"joint\[1\]\.theta": lambda: with_joint(base, 0, theta=bad),
+        r"joint\[1\]\.armature": lambda: with_joint(base, 0, armature=bad),
+        r"joint\[2\]\.viscous": lambda: with_joint(base, 1, friction=Friction(viscous=bad)),
+        r"joint\[2\]\.xyz": lambda: with_joint(base, 1, xyz=(bad, 0.0, 0.0)),
+        "gravity": lambda: replace(base, gravity=(0.0, bad, 0.0)),
+        "tool": lambda: replace(base, tool_xyz=(bad, 0.0, 0.0)),
+        "payload_mass": lambda: replace(base, payload_mass=bad),
     }
-    for pattern, robot in cases.items():
-        with pytest.raises(CoreError, match=pattern):
-            Dynamics(robot)
+    for pattern, make in cases.items():
+        # the Robot refuses it (naming it as the FMU's variable), and the core would too
+        with pytest.raises((ValueError, CoreError), match=pattern):
+            Dynamics(make())
 
 
 @pytest.mark.parametrize("name", ["q", "qd", "tau"])

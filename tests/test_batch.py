@@ -202,3 +202,96 @@ def test_parameter_sets_applied_in_place_equal_a_rebuilt_robot(robot_name):
     assert unnamed(got) == unnamed(rebuilt)
     assert [(j.friction, j.armature) for j in got.joints] == [(j.friction, j.armature) for j in rebuilt.joints]
     assert got.links[1].mass == 1.5 and got.joints[1].friction.static == 0.7
+
+
+def test_a_result_under_an_id_that_is_not_a_run_hash_is_refused(tmp_path):
+    """Workers (or a shared scheduler) could send any row: only this batch's run hashes are written."""
+    from harness.batch import BatchError, _save
+
+    (tmp_path / "runs").mkdir()
+    (tmp_path / "results").mkdir()
+    ids = {"0123456789ab"}
+    for bad in ("../../escape", "0123456789ac", "/etc/passwd", "0123456789AB", None, 7):
+        with pytest.raises(BatchError, match="not a run of this batch"):
+            _save(tmp_path, {"run": bad, "_mcap": b"x"}, ids)
+    _save(tmp_path, {"run": "0123456789ab", "_mcap": b"log"}, ids)
+    written = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert written == ["results/0123456789ab.json", "runs/0123456789ab.mcap"]
+
+
+def test_an_fmu_named_by_a_spec_runs_with_this_installations_binaries(tmp_path):
+    """A spec is data: fmu = PATH is read for its robot. Its binaries, here replaced by junk, never run."""
+    import zipfile
+
+    from harness.fmu.build import build_fmu
+    from harness.robots.presets import rr
+
+    good = build_fmu(rr(), tmp_path / "rr.fmu", 2)
+    trojan = tmp_path / "trojan.fmu"
+    with zipfile.ZipFile(good) as src, zipfile.ZipFile(trojan, "w") as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            dst.writestr(item, b"\x7fELF junk" if item.filename.startswith("binaries/") else data)
+    body = 'stop_time = 0.05\ninputs = ["sine:2:1"]\n'
+    (tmp_path / "a.toml").write_text(f'fmu = "{trojan}"\n' + body)
+    (tmp_path / "b.toml").write_text('robot = "rr"\n' + body)
+    a = run_batch(tmp_path / "a.toml", tmp_path / "a", workers=0, quiet=True)
+    b = run_batch(tmp_path / "b.toml", tmp_path / "b", workers=0, quiet=True)
+    assert (a["status"] == "ok").all()
+    np.testing.assert_array_equal(final_states(a), final_states(b))
+
+
+def _self_signed(tmp_path: Path) -> tuple[str, str]:
+    cert, key = tmp_path / "cert.pem", tmp_path / "key.pem"
+    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", str(key), "-out", str(cert),
+                    "-days", "1", "-subj", "/CN=manip-test"], check=True, capture_output=True)  # fmt: skip
+    return str(cert), str(key)
+
+
+def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path):
+    """A shared cluster over TLS: scheduler and workers started with certificates, the client's taken
+    from Dask's configuration (distributed.comm.tls.*), as docs/batch.md shows. Without it: one line."""
+    import dask
+
+    from harness.batch import BatchError
+
+    spec, df = serial
+    cert, key = _self_signed(tmp_path)
+    tls = ["--tls-ca-file", cert, "--tls-cert", cert, "--tls-key", key]
+    port = _free_port()
+    dask_cli = str(Path(sys.executable).parent / "dask")
+    sched = subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
+                              "--protocol", "tls", *tls],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    address = f"tls://127.0.0.1:{port}"
+    worker = subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
+                               *tls], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    config = {
+        "distributed.comm.tls.ca-file": cert,
+        "distributed.comm.tls.client.cert": cert,
+        "distributed.comm.tls.client.key": key,
+        "distributed.comm.require-encryption": True,
+    }
+    try:
+        from dask.distributed import Client
+
+        with dask.config.set(config):
+            deadline = time.time() + 60
+            while True:
+                try:
+                    with Client(address, timeout=5) as c:
+                        if len(c.scheduler_info()["workers"]) >= 2:
+                            break
+                except OSError:
+                    pass
+                assert time.time() < deadline, "the TLS scheduler and workers did not come up"
+                time.sleep(0.5)
+            dist = run_batch(spec, tmp_path / "out", scheduler=address, quiet=True)
+        np.testing.assert_array_equal(final_states(dist), final_states(df))
+        with dask.config.set({"distributed.comm.timeouts.connect": "2s"}):
+            with pytest.raises(BatchError, match=rf"--scheduler {address}: cannot connect"):
+                run_batch(spec, tmp_path / "refused", scheduler=address, quiet=True)
+    finally:
+        for p in (worker, sched):
+            p.terminate()
+            p.wait(timeout=30)

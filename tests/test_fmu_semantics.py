@@ -121,29 +121,59 @@ def test_bad_parameter_refused_at_end_of_initialization_naming_it(fmus):
     r.close()
 
 
+def get_state(r: Runner):  # type: ignore[no-untyped-def]
+    return r.fmu.getFMUState() if r.version == 3 else r.fmu.getFMUstate()
+
+
+def set_state(r: Runner, state) -> None:  # type: ignore[no-untyped-def]
+    r._call(r.fmu.setFMUState if r.version == 3 else r.fmu.setFMUstate, state)
+
+
 @pytest.mark.parametrize("version", [2, 3])
-def test_nan_or_inf_input_is_refused_with_a_message(fmus, version):
+def test_nan_or_inf_input_is_refused_then_the_instance_is_in_error_until_a_state_is_restored(fmus, version):
+    """FMI: after Error "the simulation cannot be continued" but by SetFMUState, Reset or FreeInstance."""
+    ref = Runner(fmus.get(rr(), version))
+    ref.initialize()
+    ref.set_tau([0.5, -0.5])
+    ref.step(H)
     r = Runner(fmus.get(rr(), version))
     r.initialize()
+    saved = get_state(r)
     for bad in (float("nan"), float("inf")):
         with pytest.raises(FMUError, match=r"tau\[2\] = (nan|inf) refused: the value must be finite"):
             r.set_tau([0.0, bad])
+        with pytest.raises(FMUError, match=r"DoStep must not be called in state Error"):
+            r._call(r.fmu.doStep, 0.0, H)
+        set_state(r, saved)
     with pytest.raises(FMUError, match=r"q0\[1\] is a fixed parameter"):
         r.set_values({"q0[1]": 1.0})
-    r.step(H)  # still usable
+    set_state(r, saved)
+    r.set_tau([0.5, -0.5])
+    r.step(H)
+    assert np.array_equal(r.vector("q"), ref.vector("q"))  # bitwise: the refusals left nothing behind
     r.close()
+    ref.close()
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_wrong_call_order_gives_an_error_status(fmus, version):
+def test_wrong_call_order_gives_an_error_status_and_reset_recovers(fmus, version):
     r = Runner(fmus.get(rr(), version))
     with pytest.raises(FMUError, match="DoStep must not be called in state Instantiated"):
         r._call(r.fmu.doStep, 0.0, H)
+    with pytest.raises(FMUError, match="must not be called in state Error"):
+        r.initialize()
+    r.reset()
     r.initialize()
     with pytest.raises(FMUError, match="ExitInitializationMode must not be called in state Step Mode"):
         r._call(r.fmu.exitInitializationMode)
+    r.reset()
+    r.initialize()
     with pytest.raises(FMUError, match="differs from the FMU's time"):
         r._call(r.fmu.doStep, 5.0, H)
+    r.reset()
+    r.initialize()
+    r.step(H)
+    assert r.time == H
     r.close()
 
 
@@ -176,6 +206,10 @@ def test_errors_explain_themselves_with_logging_off(fmus, version):
     with pytest.raises(FMUError, match=r"discard.*CVODE failed with CV_\w+"):
         r.step(H)
     assert all(rec.status >= 2 for rec in r.log)
+    with pytest.raises(FMUError, match=r"Set(Real|Float64) must not be called in state Step Discarded"):
+        r.set_tau([0.0, 0.0])  # FMI 2's stepFailed, FMI 3's Step Discarded: no input, no step
+    r.reset()
+    r.initialize()
     with pytest.raises(FMUError, match="tau\\[1\\] = nan refused"):
         r.set_tau([float("nan"), 0.0])
     r.close()
@@ -191,10 +225,12 @@ def test_input_derivatives_are_checked_apply_to_one_step_and_are_saved_with_the_
         (vr, 1, float("nan"), r"derivative 1 of tau\[1\] = nan refused"),
         ((C.c_uint * 1)(r.vr["q0[1]"]), 1, 1.0, r"value reference \d+ is not a Real input"),
     )
+    start = r.fmu.getFMUstate()
     for refs, order, value, pattern in refused:
         with pytest.raises(Exception, match="status 3"):
             fn(r.fmu.component, refs, 1, (C.c_int * 1)(order), (C.c_double * 1)(value))
         assert re.search(pattern, r.log[-1].message), r.log[-1].message
+        r.fmu.setFMUstate(start)  # out of the error state
     fn(r.fmu.component, vr, 1, (C.c_int * 1)(2), (C.c_double * 1)(1.0))  # order 2: ignored with a Warning
     assert r.log[-1].status == 1 and "order > 1 ignored" in r.log[-1].message
     # a derivative extrapolates its input over the next step only, and travels with a saved state
@@ -224,12 +260,14 @@ def test_input_derivatives_are_checked_apply_to_one_step_and_are_saved_with_the_
 def test_a_step_that_fails_after_friction_events_is_undone(fmus):
     """Joint 1 stops and sticks early in a long step, then CVODE gives up (max_step 1e-7: too much
     work). The Discard undoes the whole step: q, qd, the stick-slip mode and the event count are
-    those of the step's start, and a shorter step from there works."""
+    those of the step's start. The instance is then in FMI's Step Discarded state: no doStep until a
+    saved state is restored, and a shorter step from there works."""
     r = Runner(fmus.get(rr(), 2))
     params = {"friction_model": "stick_slip", "max_step": 1e-7, "qd0[1]": 1e-3, "qd0[2]": 0.0}
     params.update({f"joint[{i}].{k}": v for i in (1, 2) for k, v in (("coulomb", 5.0), ("static", 50.0))})
     r.initialize(tolerance=1e-8, **params)
     before = (r.vector("q"), r.vector("qd"), r.stuck(), r.get("friction_events"))
+    start = r.fmu.getFMUstate()
     with pytest.raises(FMUError, match=r"discard.*CV_TOO_MUCH_WORK"):
         r.step(0.5)
     assert any("joint 1 stops" in rec.message for rec in r.log if rec.category == "logEvents")
@@ -237,6 +275,10 @@ def test_a_step_that_fails_after_friction_events_is_undone(fmus):
     for a, b in zip(before, after, strict=True):
         np.testing.assert_array_equal(a, b)
     assert before[2].tolist() == [False, True] and before[3] == 0
+    with pytest.raises(FMUError, match="DoStep must not be called in state Step Discarded"):
+        r.step(1e-3)
+    r.fmu.setFMUstate(start)
+    r.time = 0.0
     r.step(1e-3)  # the instance goes on from the step's start
     assert r.stuck().all() and r.get("friction_events") == 1
     r.close()

@@ -1,7 +1,8 @@
 """Serialized FMU states are untrusted bytes (importers keep them on disk and send them between
-processes): every corruption is refused with Error and a message before it touches the instance,
-which then steps on as if nothing had happened. The format: a 32-byte header ("MNPS", version, n,
-FMI state, friction events, GUID hash, CRC-32 of the other bytes, 0), then t and the data."""
+processes): every corruption is refused with Error and a message before it touches the instance;
+restoring a good state then continues as if nothing had happened. The format (version 2): a 32-byte
+header ("MNPS", version, n, FMI state, friction events, GUID hash, CRC-32 of the other bytes, number
+of parameters), then t, the data and every parameter."""
 
 from __future__ import annotations
 
@@ -81,7 +82,7 @@ def refused(r: Runner, data: bytes, name: str = "") -> str:
 
 
 @pytest.mark.parametrize("version", [2, 3])
-def test_corrupted_truncated_and_foreign_states_are_refused_and_the_instance_steps_on(fmus, version):
+def test_corrupted_truncated_and_foreign_states_are_refused_and_a_good_state_restores_the_instance(fmus, version):
     # the other FMU first: FMPy's FMI 2 logger proxy is process-wide, the last instance gets the messages
     foreign = serialize(started(fmus, "rp", version))  # 2 joints too: only its GUID tells
     r = started(fmus, version=version)
@@ -100,7 +101,8 @@ def test_corrupted_truncated_and_foreign_states_are_refused_and_the_instance_ste
     for cut in (0, 1, 4, HEADER - 1, HEADER, len(data) // 2, len(data) - 1):
         cases[f"cut{cut}"] = data[:cut]
     cases["longer"] = data + b"\0"
-    cases["version"] = resealed(data[:4] + struct.pack("<I", 2) + data[8:])
+    cases["version"] = resealed(data[:4] + struct.pack("<I", 3) + data[8:])
+    cases["parameter count"] = resealed(data[:28] + struct.pack("<I", 1) + data[32:])
     cases["n"] = resealed(data[:8] + struct.pack("<I", 3) + data[12:])
     cases["fmi state"] = resealed(data[:12] + struct.pack("<I", 7) + data[16:])
     cases["events"] = resealed(data[:16] + struct.pack("<i", -1) + data[20:])
@@ -116,4 +118,33 @@ def test_corrupted_truncated_and_foreign_states_are_refused_and_the_instance_ste
         reasons.add(msg.split(":")[-1].strip())
         assert r.time == t0, name
     assert {"the checksum does not match (corrupted)", "it is the state of another FMU (its GUID differs)"} <= reasons
-    np.testing.assert_array_equal(continuation(r, 10), reference)  # nothing touched the instance
+    with pytest.raises(FMICallException):  # FMI: after an Error, no step until a state is restored
+        r.fmu.doStep(r.time, 1e-3)
+    deserialize_and_set(r, data)
+    np.testing.assert_array_equal(continuation(r, 10), reference)  # nothing refused touched the instance
+
+
+@pytest.mark.parametrize("version", [2, 3])
+def test_a_state_carries_its_parameters_through_a_reset(fmus, version):
+    """A state saved with a 2 kg link continues with it after Reset and a 1 kg set: bitwise the run that
+    never reset (the FMI state is "everything needed to continue", parameters included)."""
+    path = fmus.get(preset("rr"), version)
+    r = Runner(path)
+    r.initialize(**{"link[2].mass": 2.0})
+    r.set_tau(np.full(r.n, 0.3))
+    for _ in range(5):
+        r.step(1e-3)
+    data = serialize(r)
+    t0 = r.time
+    reference = continuation(r)
+    r.reset()
+    r.initialize(**{"link[2].mass": 1.0})
+    r.step(1e-3)
+    r.time = t0
+    deserialize_and_set(r, data)
+    assert r.get("link[2].mass") == 2.0
+    np.testing.assert_array_equal(continuation(r), reference)
+    r.reset()  # and into a fresh instance, before its initialization
+    deserialize_and_set(r, data)
+    r.time = t0
+    np.testing.assert_array_equal(continuation(r), reference)

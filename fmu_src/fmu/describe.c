@@ -1,7 +1,7 @@
 /*
  * describe.c: print the variable table for `manip build`, which renders it
  * as modelDescription.xml (FMI 2 or 3). One line per variable, tab-separated:
- *   vr  name  type  causality  variability  unit  start  description  declaredType
+ *   vr  name  type  causality  variability  unit  start  description  declaredType  min  max
  */
 #include "instance.h"
 
@@ -31,11 +31,14 @@ __attribute__((visibility("default"))) int manip_fmu_describe(const char *resour
     for (int k = 0; k < fi->nvars; ++k) {
         const fmu_var *x = &fi->vars[k];
         const double start = x->real ? *x->real : (double)*x->integer;
-        char start_text[40]; /* %.17g round-trips a double; the C locale's point, whatever the host set */
+        char start_text[40], min_text[40], max_text[40]; /* %.17g round-trips a double; the C locale's
+                                                          * point, whatever the host set; inf where unbounded */
         manip_snprintf_c(start_text, sizeof start_text, "%.17g", start);
-        fprintf(f, "%d\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n", k, x->name, type_name[x->type], caus_name[x->causality],
-                var_name[x->variability], x->unit ? x->unit : "", start_text, x->description,
-                x->declared ? x->declared : "");
+        manip_snprintf_c(min_text, sizeof min_text, "%.17g", x->min);
+        manip_snprintf_c(max_text, sizeof max_text, "%.17g", x->max);
+        fprintf(f, "%d\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n", k, x->name, type_name[x->type],
+                caus_name[x->causality], var_name[x->variability], x->unit ? x->unit : "", start_text,
+                x->description, x->declared ? x->declared : "", min_text, max_text);
     }
     fclose(f);
     /* validate the start values as ExitInitializationMode would */

@@ -18,10 +18,19 @@ static void fmi2_logger(void *env, int status, const char *category, const char 
     if (e && e->cb.logger) e->cb.logger(e->cb.componentEnvironment, e->name, (fmi2Status)status, category, "%s", message);
 }
 
-#define INSTANCE(fn)                                                        \
+/* Every function: the instance, the call logged, and the state table (call_sequence.c) consulted.
+ * END: an Error puts the instance in the error state. */
+#define BEGIN(fn, call)                                                     \
     fmu_instance *fi = (fmu_instance *)c;                                   \
     if (!fi) return fmi2Error;                                              \
-    fmu_log(fi, FMU_OK, LOG_CALLS, "%s", fn)
+    fmu_log(fi, FMU_OK, LOG_CALLS, "%s", fn);                              \
+    if (!fmu_allowed(fi, call, fn)) return fmi2Error
+#define END(status) return (fmi2Status)fmu_done(fi, (fmu_status)(status))
+#define REQUIRE(arg, fn)                                                                        \
+    if (!(arg)) {                                                                               \
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: " #arg " is NULL", fn);                 \
+        END(FMU_ERROR);                                                                         \
+    }
 
 /* file:///path or file:/path -> /path (percent-decoded) */
 static char *uri_to_path(const char *uri)
@@ -60,7 +69,7 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[])
 {
-    INSTANCE("fmi2SetDebugLogging");
+    BEGIN("fmi2SetDebugLogging", CALL_ANY);
     fmu_set_logging(fi, loggingOn, nCategories, categories);
     return fmi2OK;
 }
@@ -114,8 +123,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     (void)stopTimeDefined; (void)stopTime;
-    INSTANCE("fmi2SetupExperiment");
-    if (fi->state != ST_INSTANTIATED) return (fmi2Status)fmu_bad_state(fi, "fmi2SetupExperiment");
+    BEGIN("fmi2SetupExperiment", CALL_SETUP_EXPERIMENT);
     /* stored now, applied by fmi2EnterInitializationMode */
     fi->pending_tolerance_defined = toleranceDefined;
     fi->pending_tolerance = tolerance;
@@ -125,41 +133,41 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    INSTANCE("fmi2EnterInitializationMode");
-    return (fmi2Status)fmu_enter_initialization(fi, fi->pending_tolerance_defined, fi->pending_tolerance,
-                                                fi->pending_start);
+    BEGIN("fmi2EnterInitializationMode", CALL_ENTER_INIT);
+    END(fmu_enter_initialization(fi, fi->pending_tolerance_defined, fi->pending_tolerance,
+                                                fi->pending_start));
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    INSTANCE("fmi2ExitInitializationMode");
-    return (fmi2Status)fmu_exit_initialization(fi);
+    BEGIN("fmi2ExitInitializationMode", CALL_EXIT_INIT);
+    END(fmu_exit_initialization(fi));
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    INSTANCE("fmi2Terminate");
-    return (fmi2Status)fmu_terminate(fi);
+    BEGIN("fmi2Terminate", CALL_TERMINATE);
+    END(fmu_terminate(fi));
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    INSTANCE("fmi2Reset");
+    BEGIN("fmi2Reset", CALL_ANY);
     fi->pending_tolerance_defined = 0;
     fi->pending_start = 0.0;
-    return (fmi2Status)fmu_reset(fi);
+    END(fmu_reset(fi));
 }
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    INSTANCE("fmi2GetReal");
-    return (fmi2Status)fmu_get_real(fi, vr, nvr, value);
+    BEGIN("fmi2GetReal", CALL_GET);
+    END(fmu_get_real(fi, vr, nvr, value));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    INSTANCE("fmi2SetReal");
-    return (fmi2Status)fmu_set_real(fi, vr, nvr, value);
+    BEGIN("fmi2SetReal", CALL_SET);
+    END(fmu_set_real(fi, vr, nvr, value));
 }
 
 /* FMI 2 reads and writes Integer and Enumeration variables through fmi2Get/SetInteger. */
@@ -171,6 +179,7 @@ static var_type int_kind(fmu_instance *fi, fmi2ValueReference vr, var_type t)
 
 static fmi2Status get_ints(fmu_instance *fi, const fmi2ValueReference vr[], size_t nvr, int value[], var_type t)
 {
+    if (!fmu_arrays_given(fi, "fmi2GetInteger/Boolean", nvr, vr, value)) return fmi2Error;
     for (size_t k = 0; k < nvr; ++k) {
         long long v = 0;
         const fmu_status st = fmu_get_int(fi, &vr[k], 1, &v, int_kind(fi, vr[k], t));
@@ -182,6 +191,7 @@ static fmi2Status get_ints(fmu_instance *fi, const fmi2ValueReference vr[], size
 
 static fmi2Status set_ints(fmu_instance *fi, const fmi2ValueReference vr[], size_t nvr, const int value[], var_type t)
 {
+    if (!fmu_arrays_given(fi, "fmi2SetInteger/Boolean", nvr, vr, value)) return fmi2Error;
     for (size_t k = 0; k < nvr; ++k) {
         const long long v = value[k];
         const fmu_status st = fmu_set_int(fi, &vr[k], 1, &v, int_kind(fi, vr[k], t));
@@ -192,62 +202,61 @@ static fmi2Status set_ints(fmu_instance *fi, const fmi2ValueReference vr[], size
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    INSTANCE("fmi2GetInteger");
-    return get_ints(fi, vr, nvr, value, VT_INT);
+    BEGIN("fmi2GetInteger", CALL_GET);
+    END(get_ints(fi, vr, nvr, value, VT_INT));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    INSTANCE("fmi2SetInteger");
-    return set_ints(fi, vr, nvr, value, VT_INT);
+    BEGIN("fmi2SetInteger", CALL_SET);
+    END(set_ints(fi, vr, nvr, value, VT_INT));
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    INSTANCE("fmi2GetBoolean");
-    return get_ints(fi, vr, nvr, value, VT_BOOL);
+    BEGIN("fmi2GetBoolean", CALL_GET);
+    END(get_ints(fi, vr, nvr, value, VT_BOOL));
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
-    INSTANCE("fmi2SetBoolean");
-    return set_ints(fi, vr, nvr, value, VT_BOOL);
+    BEGIN("fmi2SetBoolean", CALL_SET);
+    END(set_ints(fi, vr, nvr, value, VT_BOOL));
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    (void)value;
-    INSTANCE("fmi2GetString");
+    (void)vr; (void)value;
+    BEGIN("fmi2GetString", CALL_GET);
     if (nvr == 0) return fmi2OK;
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "value reference %u: this FMU has no String variables", vr[0]);
-    return fmi2Error;
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2GetString: this FMU has no String variables");
+    END(FMU_ERROR);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
-    (void)value;
-    INSTANCE("fmi2SetString");
+    (void)vr; (void)value;
+    BEGIN("fmi2SetString", CALL_SET);
     if (nvr == 0) return fmi2OK;
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "value reference %u: this FMU has no String variables", vr[0]);
-    return fmi2Error;
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetString: this FMU has no String variables");
+    END(FMU_ERROR);
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    INSTANCE("fmi2GetFMUstate");
-    if (!FMUstate) return fmi2Error;
-    return (fmi2Status)fmu_get_state(fi, (fmu_saved **)FMUstate);
+    BEGIN("fmi2GetFMUstate", CALL_GET_STATE);
+    END(fmu_get_state(fi, (fmu_saved **)FMUstate));
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    INSTANCE("fmi2SetFMUstate");
-    return (fmi2Status)fmu_set_state(fi, (const fmu_saved *)FMUstate);
+    BEGIN("fmi2SetFMUstate", CALL_ANY);
+    END(fmu_set_state(fi, (const fmu_saved *)FMUstate));
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    INSTANCE("fmi2FreeFMUstate");
+    BEGIN("fmi2FreeFMUstate", CALL_ANY);
     if (FMUstate) { fmu_free_state(*FMUstate); *FMUstate = NULL; }
     return fmi2OK;
 }
@@ -255,22 +264,23 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
     (void)FMUstate;
-    INSTANCE("fmi2SerializedFMUstateSize");
+    BEGIN("fmi2SerializedFMUstateSize", CALL_ANY);
+    REQUIRE(size, "fmi2SerializedFMUstateSize");
     *size = fmu_state_size(fi);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size)
 {
-    INSTANCE("fmi2SerializeFMUstate");
-    return (fmi2Status)fmu_serialize(fi, FMUstate, (unsigned char *)serializedState, size);
+    BEGIN("fmi2SerializeFMUstate", CALL_ANY);
+    END(fmu_serialize(fi, FMUstate, (unsigned char *)serializedState, size));
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    INSTANCE("fmi2DeSerializeFMUstate");
-    return (fmi2Status)fmu_deserialize(fi, (const unsigned char *)serializedState, size, (fmu_saved **)FMUstate);
+    BEGIN("fmi2DeSerializeFMUstate", CALL_ANY);
+    END(fmu_deserialize(fi, (const unsigned char *)serializedState, size, (fmu_saved **)FMUstate));
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,
@@ -278,9 +288,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    INSTANCE("fmi2GetDirectionalDerivative");
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "directional derivatives are not provided "
-            "(providesDirectionalDerivative = false)");
+    BEGIN("fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)", CALL_NOT_PROVIDED);
     return fmi2Error;
 }
 
@@ -289,21 +297,15 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
-    INSTANCE("fmi2SetRealInputDerivatives");
-    if (nvr && (!vr || !order || !value)) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2SetRealInputDerivatives: NULL array for %llu values",
-                (unsigned long long)nvr);
-        return fmi2Error;
-    }
-    return (fmi2Status)fmu_set_input_derivatives(fi, vr, nvr, order, value);
+    BEGIN("fmi2SetRealInputDerivatives", CALL_INPUT_DERIVATIVES);
+    END(fmu_set_input_derivatives(fi, vr, nvr, order, value));
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[])
 {
     (void)vr; (void)nvr; (void)order; (void)value;
-    INSTANCE("fmi2GetRealOutputDerivatives");
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "output derivatives are not provided (maxOutputDerivativeOrder = 0)");
+    BEGIN("fmi2GetRealOutputDerivatives (maxOutputDerivativeOrder = 0)", CALL_NOT_PROVIDED);
     return fmi2Error;
 }
 
@@ -311,48 +313,52 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    INSTANCE("fmi2DoStep");
-    return (fmi2Status)fmu_do_step(fi, currentCommunicationPoint, communicationStepSize, &fi->last_successful_time);
+    BEGIN("fmi2DoStep", CALL_DO_STEP);
+    END(fmu_do_step(fi, currentCommunicationPoint, communicationStepSize, &fi->last_successful_time));
 }
 
 fmi2Status fmi2CancelStep(fmi2Component c)
 {
-    INSTANCE("fmi2CancelStep");
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi2CancelStep: doStep never returns fmi2Pending");
+    BEGIN("fmi2CancelStep (doStep never returns fmi2Pending)", CALL_NOT_PROVIDED);
     return fmi2Error;
 }
 
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    INSTANCE("fmi2GetStatus");
+    BEGIN("fmi2GetStatus", CALL_STATUS);
+    REQUIRE(value, "fmi2GetStatus");
     if (s == fmi2DoStepStatus) { *value = fmi2OK; return fmi2OK; }
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    INSTANCE("fmi2GetRealStatus");
+    BEGIN("fmi2GetRealStatus", CALL_STATUS);
+    REQUIRE(value, "fmi2GetRealStatus");
     if (s == fmi2LastSuccessfulTime) { *value = fi->last_successful_time; return fmi2OK; }
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
-    (void)s; (void)value;
-    INSTANCE("fmi2GetIntegerStatus");
+    (void)s;
+    BEGIN("fmi2GetIntegerStatus", CALL_STATUS);
+    REQUIRE(value, "fmi2GetIntegerStatus");
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    INSTANCE("fmi2GetBooleanStatus");
+    BEGIN("fmi2GetBooleanStatus", CALL_STATUS);
+    REQUIRE(value, "fmi2GetBooleanStatus");
     if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
     return fmi2Discard;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
-    (void)s; (void)value;
-    INSTANCE("fmi2GetStringStatus");
+    (void)s;
+    BEGIN("fmi2GetStringStatus", CALL_STATUS);
+    REQUIRE(value, "fmi2GetStringStatus");
     return fmi2Discard;
 }

@@ -20,15 +20,28 @@ static void fmi3_logger(void *env, int status, const char *category, const char 
     if (e && e->log) e->log(e->env, (fmi3Status)status, category, message);
 }
 
-#define INSTANCE(fn)                                                        \
+/* Every function: the instance, the call logged, and the state table (call_sequence.c) consulted.
+ * END: an Error puts the instance in the error state. */
+#define BEGIN(fn, call)                                                     \
     fmu_instance *fi = (fmu_instance *)instance;                            \
     if (!fi) return fmi3Error;                                              \
-    fmu_log(fi, FMU_OK, LOG_CALLS, "%s", fn)
+    fmu_log(fi, FMU_OK, LOG_CALLS, "%s", fn);                              \
+    if (!fmu_allowed(fi, call, fn)) return fmi3Error
+#define END(status) return (fmi3Status)fmu_done(fi, (fmu_status)(status))
+#define REQUIRE(arg, fn)                                                                        \
+    if (!(arg)) {                                                                               \
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: " #arg " is NULL", fn);                  \
+        END(FMU_ERROR);                                                                         \
+    }
+/* A function this Co-Simulation FMU does not provide (Model Exchange, Event Mode, clocks, ...). */
+#define NOT_PROVIDED(fn)                                                    \
+    BEGIN(fn, CALL_NOT_PROVIDED);                                           \
+    return fmi3Error
 
 static fmi3Status unsupported(fmu_instance *fi, const char *fn)
 {
     fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s is not supported by this Co-Simulation FMU", fn);
-    return fmi3Error;
+    return (fmi3Status)fmu_done(fi, FMU_ERROR);
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
@@ -36,7 +49,7 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
                                const fmi3String categories[])
 {
-    INSTANCE("fmi3SetDebugLogging");
+    BEGIN("fmi3SetDebugLogging", CALL_ANY);
     fmu_set_logging(fi, loggingOn, nCategories, categories);
     return fmi3OK;
 }
@@ -80,6 +93,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     }
     fmu_instance *fi = fmu_instantiate(instanceName, instantiationToken, dir, fmi3_logger, env, loggingOn);
     free(dir);
+    if (fi) fi->fmi_version = 3;
     if (!fi) {
         if (logMessage && !loggingOn)
             logMessage(instanceEnvironment, fmi3Error, "logStatusError", "instantiation failed (see resourcePath)");
@@ -115,28 +129,28 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
     (void)stopTimeDefined; (void)stopTime;
-    INSTANCE("fmi3EnterInitializationMode");
-    return (fmi3Status)fmu_enter_initialization(fi, toleranceDefined, tolerance, startTime);
+    BEGIN("fmi3EnterInitializationMode", CALL_ENTER_INIT);
+    END(fmu_enter_initialization(fi, toleranceDefined, tolerance, startTime));
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
-    INSTANCE("fmi3ExitInitializationMode");
-    return (fmi3Status)fmu_exit_initialization(fi);
+    BEGIN("fmi3ExitInitializationMode", CALL_EXIT_INIT);
+    END(fmu_exit_initialization(fi));
 }
 
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) { INSTANCE("fmi3EnterEventMode"); return unsupported(fi, "fmi3EnterEventMode"); }
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterEventMode (hasEventMode = false)"); }
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
-    INSTANCE("fmi3Terminate");
-    return (fmi3Status)fmu_terminate(fi);
+    BEGIN("fmi3Terminate", CALL_TERMINATE);
+    END(fmu_terminate(fi));
 }
 
 fmi3Status fmi3Reset(fmi3Instance instance)
 {
-    INSTANCE("fmi3Reset");
-    return (fmi3Status)fmu_reset(fi);
+    BEGIN("fmi3Reset", CALL_ANY);
+    END(fmu_reset(fi));
 }
 
 /* ---- getters and setters ---------------------------------------------------- */
@@ -144,27 +158,28 @@ fmi3Status fmi3Reset(fmi3Instance instance)
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
                           size_t nValues)
 {
-    INSTANCE("fmi3GetFloat64");
+    BEGIN("fmi3GetFloat64", CALL_GET);
     if (nValues != nvr) return unsupported(fi, "fmi3GetFloat64 with arrays (nValues != nValueReferences)");
-    return (fmi3Status)fmu_get_real(fi, vr, nvr, values);
+    END(fmu_get_real(fi, vr, nvr, values));
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[],
                           size_t nValues)
 {
-    INSTANCE("fmi3SetFloat64");
+    BEGIN("fmi3SetFloat64", CALL_SET);
     if (nValues != nvr) return unsupported(fi, "fmi3SetFloat64 with arrays (nValues != nValueReferences)");
-    return (fmi3Status)fmu_set_real(fi, vr, nvr, values);
+    END(fmu_set_real(fi, vr, nvr, values));
 }
 
 static fmi3Status get_typed(fmu_instance *fi, const fmi3ValueReference vr[], size_t nvr, size_t nValues,
                             var_type t, void *out, int kind)
 {
     if (nValues != nvr) return unsupported(fi, "array variables");
+    if (!fmu_arrays_given(fi, "fmi3Get", nvr, vr, out)) return (fmi3Status)fmu_done(fi, FMU_ERROR);
     for (size_t k = 0; k < nvr; ++k) {
         long long v;
         const fmu_status st = fmu_get_int(fi, &vr[k], 1, &v, t);
-        if (st != FMU_OK) return (fmi3Status)st;
+        if (st != FMU_OK) return (fmi3Status)st; /* END: the error state */
         if (kind == 32) ((fmi3Int32 *)out)[k] = (fmi3Int32)v;
         else if (kind == 64) ((fmi3Int64 *)out)[k] = (fmi3Int64)v;
         else ((fmi3Boolean *)out)[k] = v != 0;
@@ -176,11 +191,12 @@ static fmi3Status set_typed(fmu_instance *fi, const fmi3ValueReference vr[], siz
                             var_type t, const void *in, int kind)
 {
     if (nValues != nvr) return unsupported(fi, "array variables");
+    if (!fmu_arrays_given(fi, "fmi3Set", nvr, vr, in)) return (fmi3Status)fmu_done(fi, FMU_ERROR);
     for (size_t k = 0; k < nvr; ++k) {
         const long long v = kind == 32 ? ((const fmi3Int32 *)in)[k]
                             : kind == 64 ? ((const fmi3Int64 *)in)[k] : ((const fmi3Boolean *)in)[k];
         const fmu_status st = fmu_set_int(fi, &vr[k], 1, &v, t);
-        if (st != FMU_OK) return (fmi3Status)st;
+        if (st != FMU_OK) return (fmi3Status)st; /* END: the error state */
     }
     return fmi3OK;
 }
@@ -188,44 +204,44 @@ static fmi3Status set_typed(fmu_instance *fi, const fmi3ValueReference vr[], siz
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[],
                         size_t nValues)
 {
-    INSTANCE("fmi3GetInt32");
-    return get_typed(fi, vr, nvr, nValues, VT_INT, values, 32);
+    BEGIN("fmi3GetInt32", CALL_GET);
+    END(get_typed(fi, vr, nvr, nValues, VT_INT, values, 32));
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[],
                         size_t nValues)
 {
-    INSTANCE("fmi3SetInt32");
-    return set_typed(fi, vr, nvr, nValues, VT_INT, values, 32);
+    BEGIN("fmi3SetInt32", CALL_SET);
+    END(set_typed(fi, vr, nvr, nValues, VT_INT, values, 32));
 }
 
 /* Enumerations are accessed as Int64 in FMI 3. */
 fmi3Status fmi3GetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int64 values[],
                         size_t nValues)
 {
-    INSTANCE("fmi3GetInt64");
-    return get_typed(fi, vr, nvr, nValues, VT_ENUM, values, 64);
+    BEGIN("fmi3GetInt64", CALL_GET);
+    END(get_typed(fi, vr, nvr, nValues, VT_ENUM, values, 64));
 }
 
 fmi3Status fmi3SetInt64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int64 values[],
                         size_t nValues)
 {
-    INSTANCE("fmi3SetInt64");
-    return set_typed(fi, vr, nvr, nValues, VT_ENUM, values, 64);
+    BEGIN("fmi3SetInt64", CALL_SET);
+    END(set_typed(fi, vr, nvr, nValues, VT_ENUM, values, 64));
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Boolean values[],
                           size_t nValues)
 {
-    INSTANCE("fmi3GetBoolean");
-    return get_typed(fi, vr, nvr, nValues, VT_BOOL, values, 1);
+    BEGIN("fmi3GetBoolean", CALL_GET);
+    END(get_typed(fi, vr, nvr, nValues, VT_BOOL, values, 1));
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[],
                           size_t nValues)
 {
-    INSTANCE("fmi3SetBoolean");
-    return set_typed(fi, vr, nvr, nValues, VT_BOOL, values, 1);
+    BEGIN("fmi3SetBoolean", CALL_SET);
+    END(set_typed(fi, vr, nvr, nValues, VT_BOOL, values, 1));
 }
 
 /* Types this FMU has no variables of: any value reference is refused (none is an error). */
@@ -234,14 +250,14 @@ fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference vr[], 
                              Type values[], size_t nValues)                                               \
     {                                                                                                      \
         (void)vr; (void)values; (void)nValues;                                                             \
-        INSTANCE("fmi3Get" #Name);                                                                         \
+        BEGIN("fmi3Get" #Name, CALL_GET);                                                                  \
         return nvr ? unsupported(fi, "fmi3Get" #Name " (no such variables)") : fmi3OK;                     \
     }                                                                                                      \
     fmi3Status fmi3Set##Name(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,             \
                              Const Type values[], size_t nValues)                                          \
     {                                                                                                      \
         (void)vr; (void)values; (void)nValues;                                                             \
-        INSTANCE("fmi3Set" #Name);                                                                         \
+        BEGIN("fmi3Set" #Name, CALL_SET);                                                                  \
         return nvr ? unsupported(fi, "fmi3Set" #Name " (no such variables)") : fmi3OK;                     \
     }
 
@@ -258,7 +274,7 @@ fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
                          fmi3Binary values[], size_t nValues)
 {
     (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    INSTANCE("fmi3GetBinary");
+    BEGIN("fmi3GetBinary", CALL_GET);
     return nvr ? unsupported(fi, "fmi3GetBinary (no such variables)") : fmi3OK;
 }
 
@@ -266,29 +282,28 @@ fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], s
                          const fmi3Binary values[], size_t nValues)
 {
     (void)vr; (void)valueSizes; (void)values; (void)nValues;
-    INSTANCE("fmi3SetBinary");
+    BEGIN("fmi3SetBinary", CALL_SET);
     return nvr ? unsupported(fi, "fmi3SetBinary (no such variables)") : fmi3OK;
 }
 
 fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[])
 {
     (void)vr; (void)values;
-    INSTANCE("fmi3GetClock");
-    return nvr ? unsupported(fi, "fmi3GetClock") : fmi3OK;
+    (void)nvr;
+    NOT_PROVIDED("fmi3GetClock (no clocks)");
 }
 
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[])
 {
     (void)vr; (void)values;
-    INSTANCE("fmi3SetClock");
-    return nvr ? unsupported(fi, "fmi3SetClock") : fmi3OK;
+    (void)nvr;
+    NOT_PROVIDED("fmi3SetClock (no clocks)");
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference vr, size_t *n)
 {
     (void)vr; (void)n;
-    INSTANCE("fmi3GetNumberOfVariableDependencies");
-    return unsupported(fi, "fmi3GetNumberOfVariableDependencies (see ModelStructure)");
+    NOT_PROVIDED("fmi3GetNumberOfVariableDependencies (see ModelStructure)");
 }
 
 fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
@@ -298,28 +313,26 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 {
     (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
     (void)dependencyKinds; (void)nDependencies;
-    INSTANCE("fmi3GetVariableDependencies");
-    return unsupported(fi, "fmi3GetVariableDependencies (see ModelStructure)");
+    NOT_PROVIDED("fmi3GetVariableDependencies (see ModelStructure)");
 }
 
 /* ---- FMU state ----------------------------------------------------------------- */
 
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    INSTANCE("fmi3GetFMUState");
-    if (!FMUState) return fmi3Error;
-    return (fmi3Status)fmu_get_state(fi, (fmu_saved **)FMUState);
+    BEGIN("fmi3GetFMUState", CALL_GET_STATE);
+    END(fmu_get_state(fi, (fmu_saved **)FMUState));
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
-    INSTANCE("fmi3SetFMUState");
-    return (fmi3Status)fmu_set_state(fi, (const fmu_saved *)FMUState);
+    BEGIN("fmi3SetFMUState", CALL_ANY);
+    END(fmu_set_state(fi, (const fmu_saved *)FMUState));
 }
 
 fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 {
-    INSTANCE("fmi3FreeFMUState");
+    BEGIN("fmi3FreeFMUState", CALL_ANY);
     if (FMUState) { fmu_free_state(*FMUState); *FMUState = NULL; }
     return fmi3OK;
 }
@@ -327,22 +340,23 @@ fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
 {
     (void)FMUState;
-    INSTANCE("fmi3SerializedFMUStateSize");
+    BEGIN("fmi3SerializedFMUStateSize", CALL_ANY);
+    REQUIRE(size, "fmi3SerializedFMUStateSize");
     *size = fmu_state_size(fi);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
 {
-    INSTANCE("fmi3SerializeFMUState");
-    return (fmi3Status)fmu_serialize(fi, FMUState, serializedState, size);
+    BEGIN("fmi3SerializeFMUState", CALL_ANY);
+    END(fmu_serialize(fi, FMUState, serializedState, size));
 }
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState)
 {
-    INSTANCE("fmi3DeserializeFMUState");
-    return (fmi3Status)fmu_deserialize(fi, serializedState, size, (fmu_saved **)FMUState);
+    BEGIN("fmi3DeserializeFMUState", CALL_ANY);
+    END(fmu_deserialize(fi, serializedState, size, (fmu_saved **)FMUState));
 }
 
 /* ---- not provided ------------------------------------------------------------ */
@@ -353,8 +367,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
 {
     (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
     (void)nSensitivity;
-    INSTANCE("fmi3GetDirectionalDerivative");
-    return unsupported(fi, "fmi3GetDirectionalDerivative");
+    NOT_PROVIDED("fmi3GetDirectionalDerivative");
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
@@ -363,77 +376,68 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
 {
     (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
     (void)nSensitivity;
-    INSTANCE("fmi3GetAdjointDerivative");
-    return unsupported(fi, "fmi3GetAdjointDerivative");
+    NOT_PROVIDED("fmi3GetAdjointDerivative");
 }
 
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { INSTANCE("c"); return unsupported(fi, "fmi3EnterConfigurationMode"); }
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { INSTANCE("c"); return unsupported(fi, "fmi3ExitConfigurationMode"); }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterConfigurationMode"); }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { NOT_PROVIDED("fmi3ExitConfigurationMode"); }
 
 fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[])
 {
     (void)vr; (void)nvr; (void)intervals; (void)qualifiers;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetIntervalDecimal");
+    NOT_PROVIDED("fmi3GetIntervalDecimal");
 }
 
 fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[])
 {
     (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetIntervalFraction");
+    NOT_PROVIDED("fmi3GetIntervalFraction");
 }
 
 fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[])
 {
     (void)vr; (void)nvr; (void)shifts;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetShiftDecimal");
+    NOT_PROVIDED("fmi3GetShiftDecimal");
 }
 
 fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 fmi3UInt64 counters[], fmi3UInt64 resolutions[])
 {
     (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetShiftFraction");
+    NOT_PROVIDED("fmi3GetShiftFraction");
 }
 
 fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                   const fmi3Float64 intervals[])
 {
     (void)vr; (void)nvr; (void)intervals;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3SetIntervalDecimal");
+    NOT_PROVIDED("fmi3SetIntervalDecimal");
 }
 
 fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                    const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
 {
     (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3SetIntervalFraction");
+    NOT_PROVIDED("fmi3SetIntervalFraction");
 }
 
 fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                const fmi3Float64 shifts[])
 {
     (void)vr; (void)nvr; (void)shifts;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3SetShiftDecimal");
+    NOT_PROVIDED("fmi3SetShiftDecimal");
 }
 
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                 const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
 {
     (void)vr; (void)nvr; (void)counters; (void)resolutions;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3SetShiftFraction");
+    NOT_PROVIDED("fmi3SetShiftFraction");
 }
 
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { INSTANCE("c"); return unsupported(fi, "fmi3EvaluateDiscreteStates"); }
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { NOT_PROVIDED("fmi3EvaluateDiscreteStates"); }
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate,
                                     fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
@@ -442,81 +446,71 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
 {
     (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
     (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3UpdateDiscreteStates");
+    NOT_PROVIDED("fmi3UpdateDiscreteStates");
 }
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { INSTANCE("c"); return unsupported(fi, "fmi3EnterContinuousTimeMode"); }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterContinuousTimeMode"); }
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 {
     (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3CompletedIntegratorStep");
+    NOT_PROVIDED("fmi3CompletedIntegratorStep");
 }
 
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { (void)time; INSTANCE("c"); return unsupported(fi, "fmi3SetTime"); }
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { (void)time; NOT_PROVIDED("fmi3SetTime"); }
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t nx)
 {
     (void)x; (void)nx;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3SetContinuousStates");
+    NOT_PROVIDED("fmi3SetContinuousStates");
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nx)
 {
     (void)derivatives; (void)nx;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetContinuousStateDerivatives");
+    NOT_PROVIDED("fmi3GetContinuousStateDerivatives");
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t ni)
 {
     (void)eventIndicators; (void)ni;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetEventIndicators");
+    NOT_PROVIDED("fmi3GetEventIndicators");
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t nx)
 {
     (void)x; (void)nx;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetContinuousStates");
+    NOT_PROVIDED("fmi3GetContinuousStates");
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nx)
 {
     (void)nominals; (void)nx;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetNominalsOfContinuousStates");
+    NOT_PROVIDED("fmi3GetNominalsOfContinuousStates");
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n)
 {
     (void)n;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetNumberOfEventIndicators");
+    NOT_PROVIDED("fmi3GetNumberOfEventIndicators");
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n)
 {
     (void)n;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetNumberOfContinuousStates");
+    NOT_PROVIDED("fmi3GetNumberOfContinuousStates");
 }
 
 /* ---- Co-Simulation ------------------------------------------------------------- */
 
-fmi3Status fmi3EnterStepMode(fmi3Instance instance) { INSTANCE("c"); return unsupported(fi, "fmi3EnterStepMode"); }
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterStepMode"); }
 
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr,
                                     const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
 {
     (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3GetOutputDerivatives (maxOutputDerivativeOrder = 0)");
+    NOT_PROVIDED("fmi3GetOutputDerivatives (maxOutputDerivativeOrder = 0)");
 }
 
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint, fmi3Float64 communicationStepSize,
@@ -524,20 +518,19 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
                       fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn, fmi3Float64 *lastSuccessfulTime)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    INSTANCE("fmi3DoStep");
+    BEGIN("fmi3DoStep", CALL_DO_STEP);
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
     double last = fi->time;
     const fmu_status st = fmu_do_step(fi, currentCommunicationPoint, communicationStepSize, &last);
     if (lastSuccessfulTime) *lastSuccessfulTime = last;
-    return (fmi3Status)st;
+    END(st);
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
                                       fmi3Float64 activationTime)
 {
     (void)clockReference; (void)activationTime;
-    INSTANCE("c");
-    return unsupported(fi, "fmi3ActivateModelPartition");
+    NOT_PROVIDED("fmi3ActivateModelPartition");
 }

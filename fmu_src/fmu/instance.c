@@ -43,7 +43,7 @@ void fmu_log(fmu_instance *fi, int status, unsigned category, const char *fmt, .
 void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const cats[])
 {
     if (!on) { fi->log_mask = 0; return; }
-    if (ncat == 0) { fi->log_mask = LOG_ALL; return; }
+    if (ncat == 0 || !cats) { fi->log_mask = LOG_ALL; return; }
     fi->log_mask = 0;
     static const unsigned all[] = {LOG_EVENTS, LOG_STATUS_WARNING, LOG_STATUS_DISCARD, LOG_STATUS_ERROR, LOG_SOLVER,
                                    LOG_CALLS};
@@ -54,14 +54,9 @@ void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const ca
 
 const char *fmu_state_name(fmu_state s)
 {
-    static const char *names[] = {"Instantiated", "Initialization Mode", "Step Mode", "Terminated", "Error"};
+    static const char *names[] = {"Instantiated", "Initialization Mode", "Step Mode", "Step Discarded",
+                                  "Terminated", "Error"};
     return names[s];
-}
-
-fmu_status fmu_bad_state(fmu_instance *fi, const char *fn)
-{
-    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s must not be called in state %s", fn, fmu_state_name(fi->state));
-    return FMU_ERROR;
 }
 
 /* ---- the robot file ------------------------------------------------------- */
@@ -131,12 +126,18 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
         }
         char *end;
         const double v = manip_strtod_c(val, &end); /* "0.5" under a decimal-comma host locale too */
-        if (*end) {
+        if (*end || end == val) {
             fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: value '%s' of %s is not a number", path, lineno, val, key);
             return -1;
         }
-        if (fi->vars[k].real) *fi->vars[k].real = v;
-        else *fi->vars[k].integer = (int)v;
+        const fmu_var *x = &fi->vars[k]; /* the file is untrusted (an FMU can be edited): checked as fmi2SetReal */
+        if (!isfinite(v) || v < x->min || v > x->max || (x->integer && (fabs(v) > 2147483647.0 || v != (double)(int)v))) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: %s = %s: must be a finite %s in [%g, %g]", path, lineno,
+                    key, val, x->integer ? "integer" : "number", x->min, x->max);
+            return -1;
+        }
+        if (x->real) *x->real = v;
+        else *x->integer = (int)v;
     }
     return 0;
 }
@@ -193,6 +194,8 @@ fmu_instance *fmu_instantiate(const char *name, const char *token, const char *r
         fmu_free(fi);
         return NULL;
     }
+    for (int k = 0; k < fi->nvars; ++k) fi->nparams += fi->vars[k].causality == CA_PARAMETER;
+    fi->fmi_version = 2;
     fi->state = ST_INSTANTIATED;
     return fi;
 }
@@ -214,7 +217,6 @@ void fmu_free(fmu_instance *fi)
 
 fmu_status fmu_enter_initialization(fmu_instance *fi, int tolerance_defined, double tolerance, double start_time)
 {
-    if (fi->state != ST_INSTANTIATED) return fmu_bad_state(fi, "EnterInitializationMode");
     if (tolerance_defined) {
         if (!(tolerance > 0.0) || !isfinite(tolerance)) {
             fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "tolerance = %g: must be a finite number > 0", tolerance);
@@ -234,7 +236,6 @@ fmu_status fmu_enter_initialization(fmu_instance *fi, int tolerance_defined, dou
 
 fmu_status fmu_exit_initialization(fmu_instance *fi)
 {
-    if (fi->state != ST_INITIALIZATION) return fmu_bad_state(fi, "ExitInitializationMode");
     if (manip_finalize(fi->model)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "invalid parameter: %s", manip_error(fi->model));
         return FMU_ERROR;
@@ -255,7 +256,6 @@ fmu_status fmu_exit_initialization(fmu_instance *fi)
 fmu_status fmu_do_step(fmu_instance *fi, double t, double h, double *last_time)
 {
     if (last_time) *last_time = fi->time;
-    if (fi->state != ST_STEP) return fmu_bad_state(fi, "DoStep");
     if (!isfinite(t) || !isfinite(h) || h < 0.0) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DoStep: invalid communication point %g or step size %g", t, h);
         return FMU_ERROR;
@@ -269,13 +269,12 @@ fmu_status fmu_do_step(fmu_instance *fi, double t, double h, double *last_time)
     const fmu_status st = fmu_integrate(fi, t + h, last_time);
     fi->outputs_valid = 0;
     if (st <= FMU_WARNING) fmu_clear_input_derivatives(fi); /* they were for this step */
+    if (st == FMU_DISCARD) fi->state = ST_STEP_DISCARDED;    /* at last_time: doStep again is refused */
     return st;
 }
 
 fmu_status fmu_terminate(fmu_instance *fi)
 {
-    if (fi->state != ST_STEP && fi->state != ST_INITIALIZATION && fi->state != ST_ERROR)
-        return fmu_bad_state(fi, "Terminate");
     fi->state = ST_TERMINATED;
     return FMU_OK;
 }
@@ -301,7 +300,7 @@ fmu_status fmu_reset(fmu_instance *fi)
 static int can_set(fmu_instance *fi, const fmu_var *x)
 {
     switch (x->causality) {
-    case CA_INPUT: return fi->state != ST_TERMINATED && fi->state != ST_ERROR;
+    case CA_INPUT: return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION || fi->state == ST_STEP;
     case CA_PARAMETER: return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION;
     default: return 0;
     }
@@ -326,6 +325,7 @@ static fmu_status bad_vr(fmu_instance *fi, unsigned vr, const char *what)
 
 fmu_status fmu_get_real(fmu_instance *fi, const unsigned *vr, size_t nvr, double *v)
 {
+    if (!fmu_arrays_given(fi, "GetReal", nvr, vr, v)) return FMU_ERROR;
     unsigned need = 0;
     for (size_t k = 0; k < nvr; ++k) {
         const fmu_var *x = fmu_lookup(fi, vr[k]);
@@ -339,6 +339,7 @@ fmu_status fmu_get_real(fmu_instance *fi, const unsigned *vr, size_t nvr, double
 
 fmu_status fmu_set_real(fmu_instance *fi, const unsigned *vr, size_t nvr, const double *v)
 {
+    if (!fmu_arrays_given(fi, "SetReal", nvr, vr, v)) return FMU_ERROR;
     for (size_t k = 0; k < nvr; ++k) {
         fmu_var *x = fmu_lookup(fi, vr[k]);
         if (!x || x->type != VT_REAL) return bad_vr(fi, vr[k], "Real/Float64");
@@ -377,7 +378,9 @@ static double *derivative_of(fmu_instance *fi, const fmu_var *x)
 fmu_status fmu_set_input_derivatives(fmu_instance *fi, const unsigned *vr, size_t nvr, const int *order,
                                      const double *v)
 {
-    if (fi->state != ST_INITIALIZATION && fi->state != ST_STEP) return fmu_bad_state(fi, "SetRealInputDerivatives");
+    if (!fmu_arrays_given(fi, "SetRealInputDerivatives", nvr, vr, v) ||
+        !fmu_arrays_given(fi, "SetRealInputDerivatives", nvr, order, v))
+        return FMU_ERROR;
     int higher = 0;
     for (size_t k = 0; k < nvr; ++k) { /* check all first: a refused call changes nothing */
         const fmu_var *x = fmu_lookup(fi, vr[k]);
@@ -411,6 +414,7 @@ fmu_status fmu_set_input_derivatives(fmu_instance *fi, const unsigned *vr, size_
 
 fmu_status fmu_get_int(fmu_instance *fi, const unsigned *vr, size_t nvr, long long *v, var_type want)
 {
+    if (!fmu_arrays_given(fi, "GetInteger", nvr, vr, v)) return FMU_ERROR;
     unsigned need = 0;
     for (size_t k = 0; k < nvr; ++k) {
         const fmu_var *x = fmu_lookup(fi, vr[k]);
@@ -424,6 +428,7 @@ fmu_status fmu_get_int(fmu_instance *fi, const unsigned *vr, size_t nvr, long lo
 
 fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const long long *v, var_type want)
 {
+    if (!fmu_arrays_given(fi, "SetInteger", nvr, vr, v)) return FMU_ERROR;
     for (size_t k = 0; k < nvr; ++k) {
         fmu_var *x = fmu_lookup(fi, vr[k]);
         if (!x || x->type != want) return bad_vr(fi, vr[k], want == VT_BOOL ? "Boolean" : "Integer/Enumeration");
@@ -443,27 +448,36 @@ fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const l
 
 #define STATE_MAGIC 0x4d4e5033u /* "MNP3": an in-memory state */
 
+/* Everything needed to continue bitwise, parameters included: a state restored after a reset, or in
+ * another instance of this FMU, continues with the parameters it was saved with. */
 struct fmu_saved {
     unsigned magic;
-    int n, state, friction_events;
+    int n, nparams, state, friction_events;
     double time;
     double data[]; /* q, qd, dir, tau (n each), f_ext, n_ext (3 each), stuck, starting (n each, as doubles),
-                    * dtau (n), df_ext, dn_ext (3 each) */
+                    * dtau (n), df_ext, dn_ext (3 each), then every parameter in variable order */
 };
 
-static size_t saved_doubles(int n) { return (size_t)7 * (size_t)n + 12; }
-static size_t saved_size(int n) { return sizeof(fmu_saved) + saved_doubles(n) * sizeof(double); }
+static size_t saved_doubles(const fmu_instance *fi) { return (size_t)7 * (size_t)fi->n + 12 + (size_t)fi->nparams; }
+static size_t saved_size(const fmu_instance *fi) { return sizeof(fmu_saved) + saved_doubles(fi) * sizeof(double); }
+static double *saved_params(const fmu_instance *fi, fmu_saved *s) { return s->data + 7 * (size_t)fi->n + 12; }
+
+static int is_saved_state(const fmu_instance *fi, const fmu_saved *s)
+{
+    return s && s->magic == STATE_MAGIC && s->n == fi->n && s->nparams == fi->nparams;
+}
 
 /* A serialized state: a 32-byte header of little-endian-as-stored 32-bit words, then time and the data:
- *   "MNPS" magic, format version, n, state, friction events, token hash, CRC-32 of every other byte, 0
+ *   "MNPS" magic, format version, n, state, friction events, token hash, CRC-32 of every other byte,
+ *   number of parameters.
  * Importers keep states on disk and send them between processes: every field is checked before use. */
 #define SERIAL_MAGIC 0x53504e4du /* "MNPS" */
-#define SERIAL_VERSION 1u
+#define SERIAL_VERSION 2u        /* 2: the parameters are part of the state */
 enum { SERIAL_HEADER = 8 * 4, SERIAL_CRC_AT = 6 * 4 };
 
-size_t fmu_state_size(const fmu_instance *fi) { return SERIAL_HEADER + (1 + saved_doubles(fi->n)) * sizeof(double); }
+size_t fmu_state_size(const fmu_instance *fi) { return SERIAL_HEADER + (1 + saved_doubles(fi)) * sizeof(double); }
 
-/* CRC-32 (IEEE 802.3, reflected), bitwise: states are a few hundred bytes */
+/* CRC-32 (IEEE 802.3, reflected), bitwise: states are a few kilobytes */
 static unsigned crc32_of(const unsigned char *p, size_t len, unsigned crc)
 {
     crc = ~crc;
@@ -483,14 +497,16 @@ static unsigned state_crc(const unsigned char *buf, size_t size)
 }
 
 /* A state's contents, checked before they touch the instance: NULL if valid, else what is wrong. */
-static const char *invalid_state(const fmu_instance *fi, const fmu_saved *s)
+static const char *invalid_state(const fmu_instance *fi, fmu_saved *s)
 {
     static const char *what[] = {"time, q or qd is not finite", "an input or input derivative is not finite",
                                  "a friction mode flag is out of range", "the FMI state is out of range",
-                                 "the friction event count is negative"};
+                                 "the friction event count is negative", "a parameter is out of its range"};
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
-    if (s->state != ST_INITIALIZATION && s->state != ST_STEP && s->state != ST_TERMINATED) return what[3];
+    if (s->state != ST_INSTANTIATED && s->state != ST_INITIALIZATION && s->state != ST_STEP &&
+        s->state != ST_STEP_DISCARDED && s->state != ST_TERMINATED)
+        return what[3];
     if (s->friction_events < 0) return what[4];
     if (!isfinite(s->time)) return what[0];
     for (size_t k = 0; k < 2 * n; ++k)
@@ -503,14 +519,27 @@ static const char *invalid_state(const fmu_instance *fi, const fmu_saved *s)
         if (d[k] != 0.0 && d[k] != 1.0) return what[2];
     for (size_t k = 6 * n + 6; k < 7 * n + 12; ++k)
         if (!isfinite(d[k])) return what[1];
+    const double *p = saved_params(fi, s);
+    for (int k = 0, j = 0; k < fi->nvars; ++k) {
+        const fmu_var *x = &fi->vars[k];
+        if (x->causality != CA_PARAMETER) continue;
+        const double v = p[j++];
+        if (!isfinite(v) || v < x->min || v > x->max || (x->integer && v != (double)(int)v)) return what[5];
+    }
     return NULL;
 }
 
 fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
 {
-    if (fi->state != ST_STEP && fi->state != ST_INITIALIZATION && fi->state != ST_TERMINATED)
-        return fmu_bad_state(fi, "GetFMUState");
-    fmu_saved *s = *out ? *out : malloc(saved_size(fi->n));
+    if (!out) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "GetFMUState: FMUState is NULL");
+        return FMU_ERROR;
+    }
+    if (*out && !is_saved_state(fi, *out)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "GetFMUState: *FMUState is not a state of this FMU");
+        return FMU_ERROR;
+    }
+    fmu_saved *s = *out ? *out : malloc(saved_size(fi));
     if (!s) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory saving the FMU state");
         return FMU_ERROR;
@@ -518,6 +547,7 @@ fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
     const size_t n = (size_t)fi->n;
     s->magic = STATE_MAGIC;
     s->n = fi->n;
+    s->nparams = fi->nparams;
     s->state = fi->state;
     s->friction_events = fi->friction_events;
     s->time = fi->time;
@@ -533,27 +563,51 @@ fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
     memcpy(d + 6 * n + 6, fi->dtau, n * sizeof(double));
     memcpy(d + 7 * n + 6, fi->df_ext, 3 * sizeof(double));
     memcpy(d + 7 * n + 9, fi->dn_ext, 3 * sizeof(double));
+    double *p = saved_params(fi, s);
+    for (int k = 0; k < fi->nvars; ++k)
+        if (fi->vars[k].causality == CA_PARAMETER) *p++ = fi->vars[k].real ? *fi->vars[k].real : *fi->vars[k].integer;
     /* The integrator restarts here, in this run and in any run restored from s:
      * both continue from identical solver states, so they agree bitwise. */
-    fmu_integrator_restart(fi);
+    if (fi->state == ST_STEP) fmu_integrator_restart(fi);
     *out = s;
     return FMU_OK;
 }
 
+/* The parameters of a saved state; the model is finalized again where one differs. */
+static void restore_params(fmu_instance *fi, const double *p)
+{
+    for (int k = 0; k < fi->nvars; ++k) {
+        fmu_var *x = &fi->vars[k];
+        if (x->causality != CA_PARAMETER) continue;
+        const double v = *p++;
+        const double now = x->real ? *x->real : *x->integer;
+        if (v == now) continue;
+        if (x->real) *x->real = v;
+        else *x->integer = (int)v;
+        fi->model->finalized = 0;
+    }
+}
+
 fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
 {
-    if (fi->state == ST_INSTANTIATED) return fmu_bad_state(fi, "SetFMUState");
-    if (!s || s->magic != STATE_MAGIC || s->n != fi->n) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: not a state of a %d-joint instance", fi->n);
+    if (!is_saved_state(fi, s)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: not a state of a %d-joint instance of this FMU", fi->n);
         return FMU_ERROR;
     }
-    const char *bad = invalid_state(fi, s);
+    const char *bad = invalid_state(fi, (fmu_saved *)s);
     if (bad) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: %s", bad);
         return FMU_ERROR;
     }
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
+    restore_params(fi, saved_params(fi, (fmu_saved *)s));
+    /* Before ExitInitializationMode parameters may be anything; after it, they were valid when saved. */
+    const int stepping = s->state == ST_STEP || s->state == ST_STEP_DISCARDED || s->state == ST_TERMINATED;
+    if (stepping && !fi->model->finalized && manip_finalize(fi->model)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: invalid parameter: %s", manip_error(fi->model));
+        return FMU_ERROR;
+    }
     fi->state = (fmu_state)s->state;
     fi->friction_events = s->friction_events;
     fi->time = s->time;
@@ -569,7 +623,10 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     memcpy(fi->df_ext, d + 7 * n + 6, 3 * sizeof(double));
     memcpy(fi->dn_ext, d + 7 * n + 9, 3 * sizeof(double));
     fi->outputs_valid = 0;
-    if (fi->state == ST_STEP) {
+    fi->last_successful_time = fi->time;
+    if (fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION) {
+        fmu_integrator_free(fi); /* ExitInitializationMode creates it */
+    } else {
         if (!fi->cv && fmu_integrator_create(fi)) return FMU_ERROR;
         fmu_integrator_restart(fi);
     }
@@ -581,8 +638,9 @@ void fmu_free_state(fmu_saved *s) { free(s); }
 fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size)
 {
     const size_t need = fmu_state_size(fi);
-    if (!s || s->magic != STATE_MAGIC || s->n != fi->n) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: not a state of a %d-joint instance", fi->n);
+    if (!is_saved_state(fi, s)) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: not a state of a %d-joint instance of this FMU",
+                fi->n);
         return FMU_ERROR;
     }
     if (!buf || size < need) {
@@ -591,10 +649,10 @@ fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *bu
         return FMU_ERROR;
     }
     const unsigned head[8] = {SERIAL_MAGIC, SERIAL_VERSION, (unsigned)s->n, (unsigned)s->state,
-                              (unsigned)s->friction_events, fi->token_hash, 0u, 0u};
+                              (unsigned)s->friction_events, fi->token_hash, 0u, (unsigned)s->nparams};
     memcpy(buf, head, sizeof head);
     memcpy(buf + SERIAL_HEADER, &s->time, sizeof(double));
-    memcpy(buf + SERIAL_HEADER + sizeof(double), s->data, saved_doubles(fi->n) * sizeof(double));
+    memcpy(buf + SERIAL_HEADER + sizeof(double), s->data, saved_doubles(fi) * sizeof(double));
     const unsigned crc = state_crc(buf, need);
     memcpy(buf + SERIAL_CRC_AT, &crc, sizeof crc);
     return FMU_OK;
@@ -606,6 +664,7 @@ fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t si
     unsigned head[8];
     const char *bad = NULL;
     if (!buf || !out) bad = "no buffer";
+    else if (*out && !is_saved_state(fi, *out)) bad = "*FMUState is not a state of this FMU";
     else if (size != need) bad = "the size is not that of a state of this FMU";
     else {
         memcpy(head, buf, sizeof head);
@@ -613,6 +672,7 @@ fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t si
         else if (head[1] != SERIAL_VERSION) bad = "an unknown format version";
         else if (head[6] != state_crc(buf, size)) bad = "the checksum does not match (corrupted)";
         else if (head[2] != (unsigned)fi->n) bad = "it is the state of a robot with another number of joints";
+        else if (head[7] != (unsigned)fi->nparams) bad = "it is the state of a robot with other parameters";
         else if (head[5] != fi->token_hash) bad = "it is the state of another FMU (its GUID differs)";
     }
     if (bad) {
@@ -620,29 +680,25 @@ fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t si
                 (unsigned long long)size, bad);
         return FMU_ERROR;
     }
-    fmu_saved *s = malloc(saved_size(fi->n)); /* checked here before it reaches *out */
+    fmu_saved *s = malloc(saved_size(fi)); /* checked here before it reaches *out */
     if (!s) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory deserializing the FMU state");
         return FMU_ERROR;
     }
     s->magic = STATE_MAGIC;
     s->n = fi->n;
+    s->nparams = fi->nparams;
     s->state = (int)head[3];
     s->friction_events = (int)head[4];
     memcpy(&s->time, buf + SERIAL_HEADER, sizeof(double));
-    memcpy(s->data, buf + SERIAL_HEADER + sizeof(double), saved_doubles(fi->n) * sizeof(double));
+    memcpy(s->data, buf + SERIAL_HEADER + sizeof(double), saved_doubles(fi) * sizeof(double));
     if ((bad = invalid_state(fi, s))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: %s", bad);
         free(s);
         return FMU_ERROR;
     }
     if (*out) { /* FMI: a state given in *out (one of ours) is overwritten */
-        if ((*out)->magic != STATE_MAGIC || (*out)->n != fi->n) {
-            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "DeserializeFMUState: *FMUState is not a state of this FMU");
-            free(s);
-            return FMU_ERROR;
-        }
-        memcpy(*out, s, saved_size(fi->n));
+        memcpy(*out, s, saved_size(fi));
         free(s);
     } else {
         *out = s;

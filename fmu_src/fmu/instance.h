@@ -16,7 +16,25 @@
 /* Status codes, numerically equal in FMI 2 and FMI 3. */
 typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_FATAL = 4 } fmu_status;
 
-typedef enum { ST_INSTANTIATED, ST_INITIALIZATION, ST_STEP, ST_TERMINATED, ST_ERROR } fmu_state;
+/* The Co-Simulation states of FMI 2 (section 4.2.4) and FMI 3 (section 4.2.1). STEP_DISCARDED follows a
+ * doStep that returned Discard (FMI 2's stepFailed); ERROR follows any call that returned Error. */
+typedef enum { ST_INSTANTIATED, ST_INITIALIZATION, ST_STEP, ST_STEP_DISCARDED, ST_TERMINATED, ST_ERROR } fmu_state;
+
+/* The FMI calls, grouped by the states the standard's state tables allow them in (call_sequence.c). */
+typedef enum {
+    CALL_ANY,               /* SetDebugLogging, Reset, FreeFMUState, (De)SerializeFMUState, SetFMUState */
+    CALL_SETUP_EXPERIMENT,  /* fmi2SetupExperiment */
+    CALL_ENTER_INIT,
+    CALL_EXIT_INIT,
+    CALL_TERMINATE,
+    CALL_GET,               /* fmi2GetReal ..., fmi3GetFloat64 ... */
+    CALL_SET,
+    CALL_GET_STATE,         /* GetFMUState */
+    CALL_DO_STEP,
+    CALL_INPUT_DERIVATIVES, /* fmi2SetRealInputDerivatives, fmi3SetInputDerivatives */
+    CALL_STATUS,            /* fmi2GetStatus and its typed variants */
+    CALL_NOT_PROVIDED       /* functions this FMU does not provide: always refused */
+} fmu_call;
 
 typedef enum { VT_REAL, VT_INT, VT_BOOL, VT_ENUM } var_type;
 typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_INDEPENDENT } var_causality;
@@ -53,6 +71,7 @@ typedef struct fmu_instance {
     void *log_env;
     unsigned log_mask;   /* enabled categories; 0 when logging is off */
     fmu_state state;
+    int fmi_version;     /* 2 or 3: the state tables differ in a few places */
 
     manip_model *model;  /* parameters live in model->joint / model->link */
     int n;
@@ -76,6 +95,7 @@ typedef struct fmu_instance {
 
     fmu_var *vars;
     int nvars;
+    int nparams;         /* variables of causality parameter: part of a saved state */
     double *start;       /* every variable's value at instantiation, for reset */
 
     /* stick-slip mode */
@@ -122,9 +142,15 @@ void fmu_log(fmu_instance *fi, int status, unsigned category, const char *fmt, .
     __attribute__((format(printf, 4, 5)))
 #endif
     ;
-/* Wrong call order: log and return FMU_ERROR. */
-fmu_status fmu_bad_state(fmu_instance *fi, const char *fn);
 const char *fmu_state_name(fmu_state s);
+
+/* call_sequence.c: the state machine. fmu_allowed is 0 (logged, and the instance is in ERROR) when the
+ * standard does not allow the call in the current state; fmu_done puts the instance in ERROR when a call
+ * returns Error: from then on only what the standard permits after an error succeeds. */
+int fmu_allowed(fmu_instance *fi, fmu_call call, const char *fn);
+fmu_status fmu_done(fmu_instance *fi, fmu_status st);
+/* Arrays must be given for nvr > 0: log and return 0 if one is NULL. */
+int fmu_arrays_given(fmu_instance *fi, const char *fn, size_t nvr, const void *a, const void *b);
 
 /* variables.c */
 int fmu_build_variables(fmu_instance *fi);

@@ -9,6 +9,7 @@ int fmu_update_outputs(fmu_instance *fi, unsigned groups)
 {
     groups &= ~(1u << G_NONE) & ~(1u << G_STATE) & ~fi->outputs_valid;
     if (!groups) return 0;
+    if (fi->state == ST_ERROR) return 0; /* FMI 2: values "for diagnostics", as they were when the error came */
     manip_model *m = fi->model;
     if (fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION) {
         /* before the first step the outputs follow the start values */

@@ -81,6 +81,8 @@ class Variable:
     start: float
     description: str
     declared: str
+    minimum: float = -math.inf  # the bounds the FMU refuses values outside of
+    maximum: float = math.inf
 
 
 def fmu_library(version: int) -> Path:
@@ -156,8 +158,10 @@ def describe(resources: Path, version: int = 2) -> list[Variable]:
         rows = out.read_text().splitlines()
     variables = []
     for row in rows[1:]:
-        vr, name, typ, caus, var, unit, start, desc, declared = row.split("\t")
-        variables.append(Variable(int(vr), name, typ, caus, var, unit, float(start), desc, declared))
+        vr, name, typ, caus, var, unit, start, desc, declared, lo, hi = row.split("\t")
+        variables.append(
+            Variable(int(vr), name, typ, caus, var, unit, float(start), desc, declared, float(lo), float(hi))
+        )
     return variables
 
 
@@ -273,6 +277,8 @@ def _variable_xml(v: Variable, version: int) -> str:
     head = f'name={quoteattr(v.name)} valueReference="{v.vr}" description={quoteattr(v.description)}'
     caus = f'causality="{v.causality}" variability="{v.variability}"'
     unit = f' unit="{v.unit}"' if v.unit and v.type == "Real" else ""
+    if v.type == "Real":  # the bounds the FMU enforces (an Enumeration's are its items)
+        unit += "".join(f' {k}="{b!r}"' for k, b in (("min", v.minimum), ("max", v.maximum)) if math.isfinite(b))
     if v.causality in ("parameter", "input"):
         start_val = (
             str(int(v.start))

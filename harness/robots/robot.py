@@ -10,13 +10,17 @@ link frame i.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Literal
 
 JointType = Literal["revolute", "prismatic"]
 FrameKind = Literal["dh", "mdh", "urdf"]
 
 Vec3 = tuple[float, float, float]
+
+
+MAX_JOINTS = 256  # the core's MANIP_MAX_DOF
+TEXT_FIELDS = ("name", "type", "frame", "source", "urdf")
 
 
 @dataclass(frozen=True)
@@ -76,8 +80,16 @@ class Robot:
     def __post_init__(self) -> None:
         if len(self.joints) != len(self.links):
             raise ValueError(f"{self.name}: {len(self.joints)} joints but {len(self.links)} links")
+        if not 1 <= len(self.joints) <= MAX_JOINTS:
+            raise ValueError(f"{self.name}: {len(self.joints)} joints: the model takes 1 to {MAX_JOINTS}")
         if self.q0 and len(self.q0) != len(self.joints):
             raise ValueError(f"{self.name}: q0 has {len(self.q0)} entries for {len(self.joints)} joints")
+        bad = next(_not_finite(self), None)
+        if bad:
+            raise ValueError(f"{self.name}: {bad[0]} = {bad[1]!r}: must be a finite number")
+        for i, j in enumerate(self.joints, start=1):
+            if not j.lower <= j.upper:  # NaN fails too
+                raise ValueError(f"{self.name}: joint {i}: lower limit {j.lower} > upper limit {j.upper}")
 
     @property
     def n(self) -> int:
@@ -90,3 +102,27 @@ class Robot:
     def with_friction(self, friction: Friction | list[Friction]) -> Robot:
         fr = friction if isinstance(friction, list) else [friction] * self.n
         return replace(self, joints=tuple(replace(j, friction=f) for j, f in zip(self.joints, fr, strict=True)))
+
+
+def _not_finite(robot: Robot):  # type: ignore[no-untyped-def]
+    """(what, value) of every parameter that is not a finite number (joint limits may be infinite)."""
+    def scalars(prefix: str, obj: object, skip: tuple[str, ...] = ()):  # type: ignore[no-untyped-def]
+        for f in fields(obj):  # type: ignore[arg-type]
+            v = getattr(obj, f.name)
+            if f.name in skip or f.name in TEXT_FIELDS:
+                continue
+            if isinstance(v, Friction):  # named as the FMU's variables: joint[2].viscous
+                yield from scalars(prefix, v)
+            elif isinstance(v, tuple):
+                yield from ((f"{prefix}{f.name}[{k + 1}]", x) for k, x in enumerate(v))
+            else:
+                yield f"{prefix}{f.name}", v
+
+    items = [*scalars("", robot, ("joints", "links"))]
+    for i, (j, ln) in enumerate(zip(robot.joints, robot.links, strict=True), start=1):
+        items += scalars(f"joint[{i}].", j, ("lower", "upper"))
+        items += scalars(f"link[{i}].", ln)
+    for what, v in items:
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            yield what, v
+

@@ -5,17 +5,22 @@
 - ``<dynamics damping friction>`` become viscous and Coulomb (= static) friction;
 - ``tip`` picks the chain on a branched tree; ``lock`` freezes joints at a value;
 - floating and planar joints, and mimic joints, are refused.
-The XML is read with the standard library's ElementTree.
+The XML is read with defusedxml (no DTD, entity or external reference is expanded), and the file is
+untrusted: sizes are bounded, every number is checked, and a malformed tree (unknown links, a link with
+two parents, cycles, several roots) gets a URDFError that names what is wrong.
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import defusedxml.ElementTree as SafeET
 import numpy as np
+from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
 from .robot import Friction, Joint, Link, Robot
@@ -27,13 +32,32 @@ class URDFError(ValueError):
     pass
 
 
-def _floats(text: str | None, n: int, default: float = 0.0) -> tuple[float, ...]:
+MAX_URDF_BYTES = 64 << 20  # the Panda's is 30 kB: anything near this is not a robot description
+MAX_DEPTH = 900  # links from the root (the tree is walked recursively)
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise URDFError(f"{what}: {text!r} is not a number") from None
+    if not math.isfinite(v):
+        raise URDFError(f"{what}: {text!r} is not a finite number")
+    return v
+
+
+def _floats(text: str | None, n: int, default: float = 0.0, what: str = "value") -> tuple[float, ...]:
     if text is None:
         return (default,) * n
-    vals = tuple(float(v) for v in text.split())
-    if len(vals) != n:
-        raise URDFError(f"expected {n} numbers, got {text!r}")
-    return vals
+    parts = text.split()
+    if len(parts) != n:
+        raise URDFError(f"{what}: expected {n} numbers, got {text[:80]!r}")
+    return tuple(_number(v, what) for v in parts)
+
+
+def _attr(el: ET.Element, key: str, default: float, what: str) -> float:
+    text = el.get(key)
+    return default if text is None else _number(text, f"{what} {key}")
 
 
 def rpy_matrix(rpy: tuple[float, ...]) -> Mat:
@@ -63,13 +87,15 @@ def _tf(xyz: tuple[float, ...], rpy: tuple[float, ...]) -> Mat:
     return T
 
 
-def _origin(el: ET.Element | None) -> Mat:
+def _origin(el: ET.Element | None, what: str = "origin") -> Mat:
     if el is None:
         return np.eye(4)
     o = el.find("origin")
     if o is None:
         return np.eye(4)
-    return _tf(_floats(o.get("xyz"), 3), _floats(o.get("rpy"), 3))
+    return _tf(
+        _floats(o.get("xyz"), 3, what=f"{what} <origin xyz>"), _floats(o.get("rpy"), 3, what=f"{what} <origin rpy>")
+    )
 
 
 def _motion(jtype: str, axis: Mat, value: float) -> Mat:
@@ -94,19 +120,23 @@ class _Body:
     def add(self, mass: float, com: Mat, Ic: Mat, T: Mat) -> None:
         """Add a rigid body (inertia Ic about its COM, in its frame) placed at T."""
         R, p = T[:3, :3], T[:3, 3]
-        c = R @ com + p
-        I = R @ Ic @ R.T
-        Sc = 0.5 * np.trace(I) * np.eye(3) - I  # second moment about the COM
-        self.m += mass
-        self.h = (self.h if self.h is not None else np.zeros(3)) + mass * c
-        self.S = (self.S if self.S is not None else np.zeros((3, 3))) + Sc + mass * np.outer(c, c)
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused in link()
+            c = R @ com + p
+            I = R @ Ic @ R.T
+            Sc = 0.5 * np.trace(I) * np.eye(3) - I  # second moment about the COM
+            self.m += mass
+            self.h = (self.h if self.h is not None else np.zeros(3)) + mass * c
+            self.S = (self.S if self.S is not None else np.zeros((3, 3))) + Sc + mass * np.outer(c, c)
 
     def link(self, name: str) -> Link:
         if self.m <= 0.0 or self.h is None or self.S is None:
             return Link(mass=self.m, name=name)
-        c = self.h / self.m
-        Sc = self.S - self.m * np.outer(c, c)
-        I = np.trace(Sc) * np.eye(3) - Sc
+        with np.errstate(over="ignore", invalid="ignore"):
+            c = self.h / self.m
+            Sc = self.S - self.m * np.outer(c, c)
+            I = np.trace(Sc) * np.eye(3) - Sc
+        if not (np.all(np.isfinite(I)) and np.all(np.isfinite(c)) and math.isfinite(self.m)):
+            raise URDFError(f"link {name!r}: its lumped mass and inertia overflow (numbers near 1e308?)")
         return Link(
             mass=float(self.m),
             com=(float(c[0]), float(c[1]), float(c[2])),
@@ -120,21 +150,32 @@ def _inertial(link_el: ET.Element) -> tuple[float, Mat, Mat]:
     iel = link_el.find("inertial")
     if iel is None:
         return 0.0, np.zeros((3, 3)), np.eye(4)
+    what = f"link {link_el.get('name')!r}"
     mel = iel.find("mass")
-    mass = float(mel.get("value", "0")) if mel is not None else 0.0
+    mass = _attr(mel, "value", 0.0, f"{what} <mass>") if mel is not None else 0.0
+    if mass < 0.0:
+        raise URDFError(f"{what} <mass value>: {mass} is negative")
     i_el = iel.find("inertia")
-    v = {k: float(i_el.get(k, "0")) if i_el is not None else 0.0 for k in ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")}
+    keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+    v = {k: _attr(i_el, k, 0.0, f"{what} <inertia>") if i_el is not None else 0.0 for k in keys}
     Ic = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]], [v["ixz"], v["iyz"], v["izz"]]])
-    return mass, Ic, _origin(iel)
+    return mass, Ic, _origin(iel, f"{what} <inertial>")
 
 
 def _axis(j: ET.Element) -> Mat:
     el = j.find("axis")
-    axis = np.array(_floats(el.get("xyz"), 3)) if el is not None else np.array([1.0, 0.0, 0.0])
-    nrm = float(np.linalg.norm(axis))
-    if nrm == 0.0:
+    what = f"joint {j.get('name')!r} <axis xyz>"
+    axis = np.array(_floats(el.get("xyz"), 3, what=what)) if el is not None else np.array([1.0, 0.0, 0.0])
+    scale = float(np.max(np.abs(axis)))  # first to the largest component: 1e308 does not overflow the norm
+    if scale == 0.0:
         raise URDFError(f"joint {j.get('name')!r} has a zero axis")
-    return axis / nrm
+    axis = axis / scale
+    return axis / float(np.linalg.norm(axis))
+
+
+def _limit(lim: ET.Element | None, key: str, default: float, what: str) -> float:
+    """A joint limit: finite where given (the URDF spec's lower and upper are numbers)."""
+    return default if lim is None else _attr(lim, key, default, f"{what} <limit>")
 
 
 def _child(j: ET.Element) -> str:
@@ -150,17 +191,43 @@ def load_urdf(
 ) -> Robot:
     """Read a URDF file (or URDF text) into a Robot: the chain from the root link to ``tip``."""
     is_text = str(source).lstrip().startswith("<")
-    text = str(source) if is_text else Path(source).read_text()
+    if is_text:
+        text = str(source)
+    else:
+        size = Path(source).stat().st_size
+        if size > MAX_URDF_BYTES:
+            raise URDFError(f"{source}: {size} bytes: a URDF larger than {MAX_URDF_BYTES >> 20} MB is refused")
+        text = Path(source).read_text(errors="replace")
+    if len(text) > MAX_URDF_BYTES:
+        raise URDFError(f"URDF text of {len(text)} characters: larger than {MAX_URDF_BYTES >> 20} MB is refused")
     try:
-        root = ET.fromstring(text)
+        root = SafeET.fromstring(text, forbid_dtd=True)
     except ET.ParseError as e:
         raise URDFError(f"URDF is not valid XML: {e}") from None
+    except DefusedXmlException as e:
+        raise URDFError(f"URDF refused: {e} (DTDs, entities and external references are not read)") from None
+    if root.tag != "robot":
+        raise URDFError(f"the XML's root element is <{root.tag}>, not <robot>")
     lock = dict(lock or {})
-    links = {el.get("name", ""): el for el in root.findall("link")}
+    links: dict[str, ET.Element] = {}
+    for el in root.findall("link"):
+        ln = el.get("name")
+        if not ln:
+            raise URDFError("a <link> has no name")
+        if ln in links:
+            raise URDFError(f"link {ln!r} is defined twice")
+        links[ln] = el
     joints = root.findall("joint")
     parent_joint: dict[str, ET.Element] = {}
     children: dict[str, list[ET.Element]] = {}
+    joint_names: set[str] = set()
     for j in joints:
+        jn = j.get("name")
+        if not jn:
+            raise URDFError("a <joint> has no name")
+        if jn in joint_names:
+            raise URDFError(f"joint {jn!r} is defined twice")
+        joint_names.add(jn)
         jn, jt = j.get("name", "?"), j.get("type", "")
         if jt in ("floating", "planar"):
             raise URDFError(
@@ -171,11 +238,32 @@ def load_urdf(
         par = j.find("parent")
         if par is None or not _child(j):
             raise URDFError(f"joint {jn!r} lacks a parent or child")
+        for end in (par.get("link", ""), _child(j)):
+            if end not in links:
+                raise URDFError(f"joint {jn!r} names link {end!r}, which is not defined")
+        if _child(j) in parent_joint:
+            raise URDFError(
+                f"link {_child(j)!r} is the child of two joints ({parent_joint[_child(j)].get('name')!r} "
+                f"and {jn!r}): a URDF is a tree"
+            )
         parent_joint[_child(j)] = j
         children.setdefault(par.get("link", ""), []).append(j)
     roots = [ln for ln in links if ln not in parent_joint]
     if len(roots) != 1:
-        raise URDFError(f"URDF must have exactly one root link, found {roots}")
+        raise URDFError(f"URDF must have exactly one root link, found {roots[:10]}")
+    # every link reached from the root, and not too deep for the recursive walks below
+    depth = {roots[0]: 0}
+    todo = deque([roots[0]])
+    while todo:
+        ln = todo.popleft()
+        for j in children.get(ln, []):
+            depth[_child(j)] = depth[ln] + 1
+            todo.append(_child(j))
+    if len(depth) != len(links):
+        cut = sorted(set(links) - set(depth))[:10]
+        raise URDFError(f"links {cut} are not connected to the root {roots[0]!r} (a cycle?)")
+    if max(depth.values()) > MAX_DEPTH:
+        raise URDFError(f"the URDF tree is {max(depth.values())} links deep: at most {MAX_DEPTH} are read")
     unknown = set(lock) - {j.get("name") for j in joints}
     if unknown:
         raise URDFError(f"--lock names unknown joints: {', '.join(sorted(unknown))}")
@@ -232,12 +320,18 @@ def load_urdf(
             tool = T
         for j in children.get(ln, []):
             jn, jt = j.get("name", ""), j.get("type", "")
-            To = T @ _origin(j)
+            To = T @ _origin(j, f"joint {jn!r}")
             if jn in index:
                 k = index[jn]
                 dyn = j.find("dynamics")
-                fric = float(dyn.get("friction", "0")) if dyn is not None else 0.0
+                what = f"joint {jn!r}"
+                fric = _attr(dyn, "friction", 0.0, f"{what} <dynamics>") if dyn is not None else 0.0
+                damping = _attr(dyn, "damping", 0.0, f"{what} <dynamics>") if dyn is not None else 0.0
+                if fric < 0.0 or damping < 0.0:
+                    raise URDFError(f"{what} <dynamics>: damping and friction must be >= 0")
                 lim = j.find("limit") if jt != "continuous" else None
+                lower = _limit(lim, "lower", -math.inf, what)
+                upper = _limit(lim, "upper", math.inf, what)
                 axis = _axis(j)
                 out_joints[k] = Joint(
                     type="prismatic" if jt == "prismatic" else "revolute",
@@ -245,12 +339,10 @@ def load_urdf(
                     xyz=(float(To[0, 3]), float(To[1, 3]), float(To[2, 3])),
                     rpy=matrix_rpy(To[:3, :3]),
                     axis=(float(axis[0]), float(axis[1]), float(axis[2])),
-                    friction=Friction(
-                        viscous=float(dyn.get("damping", "0")) if dyn is not None else 0.0, coulomb=fric, static=fric
-                    ),
+                    friction=Friction(viscous=damping, coulomb=fric, static=fric),
                     name=jn,
-                    lower=float(lim.get("lower", "-inf")) if lim is not None else -math.inf,
-                    upper=float(lim.get("upper", "inf")) if lim is not None else math.inf,
+                    lower=lower,
+                    upper=upper,
                 )
                 visit(_child(j), k, np.eye(4))
             elif jt == "fixed" or jn in lock:
