@@ -26,7 +26,7 @@ import random
 import sys
 import tempfile
 import zipfile
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,6 +80,7 @@ class Saved:
     ptr: C.c_void_p
     state: str
     time: float
+    extreme: bool = False
 
 
 @dataclass
@@ -139,6 +140,7 @@ class Fuzzer:
         self.rng = random.Random(seed)
         self.report = Report()
         self.messages: list[str] = []
+        self.history: deque[str] = deque(maxlen=25)  # the last calls, for a violation's report
         self._keep: list[object] = []  # callbacks, alive as long as the library
         if self.version == 2:
             self._bind2()
@@ -265,9 +267,13 @@ class Fuzzer:
         rep.states[state] += 1
         allowed = state in ALLOWED[group].get(self.version, frozenset())
         want = (expected if expected is not None else {OK}) if allowed else {ERROR}
+        self.history.append(f"{name}@{state}->{status}")
         if status not in want:
             tail = self.messages[-1] if self.messages else ""
-            rep.violations.append(f"{name} in state {state}: status {status}, expected {sorted(want)} ({tail})")
+            rep.violations.append(
+                f"{name} in state {state}: status {status}, expected {sorted(want)} ({tail}); the calls before: "
+                + " ".join(list(self.history)[:-1])
+            )
         return "E" if status >= ERROR else state
 
     # ---- one sequence ------------------------------------------------------------------------------
@@ -301,8 +307,9 @@ class Sequence:
         self.time = 0.0
         self.pending = (False, 1e-6, 0.0)  # fmi2SetupExperiment's tolerance and start, for EnterInit
         self.dirty = False  # parameters set since the model last accepted them: outputs may be refused
+        self.extreme = False  # inputs near 1e308: finite, accepted, and outputs may overflow (Error, with why)
         self.saved: list[Saved] = []
-        self.blobs: list[tuple[bytes, str, float]] = []
+        self.blobs: list[tuple[bytes, Saved]] = []
         self.state_size: int | None = None
         v = fz.version
         self.calls: list[Callable[[], None]] = [
@@ -441,7 +448,7 @@ class Sequence:
     def reset(self) -> None:
         f = self.fz._fn(f"{self.prefix()}Reset", C.c_int, C.c_void_p)
         if self.done("Reset", "any", f(self.inst)) == OK:
-            self.state, self.time, self.pending, self.dirty = "I", 0.0, (False, 1e-6, 0.0), False
+            self.state, self.time, self.pending, self.dirty, self.extreme = "I", 0.0, (False, 1e-6, 0.0), False, False
 
     # ---- variables --------------------------------------------------------------------------------
 
@@ -468,7 +475,7 @@ class Sequence:
             status = f(self.inst, vr, n, out, n + 1 if mismatch else n)  # nValues > n: arrays are refused
         ok = not mismatch and all(r in self.fz.by_vr and self.fz.by_vr[r].type in self._types(want) for r in refs)
         # before ExitInitializationMode, outputs of parameters the model refuses are refused with them
-        want_ok = {OK, ERROR} if self.dirty and self.state in "IN" else {OK}
+        want_ok = {OK, ERROR} if (self.dirty and self.state in "IN") or self.extreme else {OK}
         self.done(f"Get{name}", "get", status, want_ok if ok else {ERROR})
 
     def _types(self, want: str) -> tuple[str, ...]:
@@ -500,6 +507,9 @@ class Sequence:
         )
         if self.done(f"Set{name}", "set", status, {OK} if ok else {ERROR}) == OK:
             self.dirty = self.dirty or any(self.fz.by_vr[r].causality == "parameter" for r in refs)
+            self.extreme = self.extreme or any(
+                self.fz.by_vr[r].causality == "input" and abs(x) >= 1e300 for r, x in zip(refs, stored, strict=True)
+            )
 
     def overload(self) -> None:
         """Every input at 1e300: finite, so accepted, and the next step's motion overflows (a Discard)."""
@@ -508,7 +518,8 @@ class Sequence:
         name = "fmi2SetReal" if self.fz.version == 2 else "fmi3SetFloat64"
         f = self.fz._fn(name, C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p, C.c_size_t)
         status = f(self.inst, (C.c_uint * n)(*inputs), n, (C.c_double * n)(*[1e300] * n), n)  # FMI 2: 5th unused
-        self.done("SetReal(1e300)", "set", status, {OK} if self.state in "INS" else {ERROR})
+        if self.done("SetReal(1e300)", "set", status, {OK} if self.state in "INS" else {ERROR}) == OK:
+            self.extreme = True
 
     def get_real(self) -> None:
         self._get("Real" if self.fz.version == 2 else "Float64", "Real", C.c_double)
@@ -562,7 +573,7 @@ class Sequence:
         )
         before, t = self.state, self.time
         if self.done("GetFMUState", "get_state", f(self.inst, C.byref(ptr))) == OK and before in "INSDT":
-            self.saved.append(Saved(ptr, before, t))
+            self.saved.append(Saved(ptr, before, t, self.extreme))
 
     def set_state(self) -> None:
         name = "fmi2SetFMUstate" if self.fz.version == 2 else "fmi3SetFMUState"
@@ -572,7 +583,7 @@ class Sequence:
             return
         s = self.fz.rng.choice(self.saved)
         if self.done("SetFMUState", "any", f(self.inst, s.ptr)) == OK:
-            self.state, self.time = s.state, s.time
+            self.state, self.time, self.extreme = s.state, s.time, s.extreme
             self.dirty = s.state in "IN"  # its parameters: not yet accepted by the model
 
     def free_state(self) -> None:
@@ -625,12 +636,12 @@ class Sequence:
             self.done("SerializeFMUState", "any", f(self.inst, s.ptr, buf, have), {OK if have == size.value else ERROR})
             == OK
         ):
-            self.blobs.append((bytes(buf)[:have], s.state, s.time))
+            self.blobs.append((bytes(buf)[:have], s))
 
     def deserialize(self) -> None:
         if not self.blobs:
             return
-        data, state, t = self.fz.rng.choice(self.blobs)
+        data, source = self.fz.rng.choice(self.blobs)
         rng = self.fz.rng
         r = rng.random()
         if r < 0.4:
@@ -661,7 +672,7 @@ class Sequence:
         if not intact:
             self.fz.report.deserialized_bad += 1
         if status == OK:
-            self.saved.append(Saved(ptr, state, t))
+            self.saved.append(Saved(ptr, source.state, source.time, source.extreme))
 
     # ---- stepping --------------------------------------------------------------------------------
 

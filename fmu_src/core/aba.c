@@ -209,7 +209,8 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
     }
     for (int i = 0; i < n; ++i)
         if (!isfinite(qdd[i]))
-            return manip_fail(m, MANIP_ESINGULAR, "articulated inertia is singular at joint %d", i + 1);
+            return manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
+                              "singular there, or the state and inputs overflow the recursion", i + 1);
     return MANIP_OK;
 }
 
