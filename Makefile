@@ -164,6 +164,7 @@ bench: venv build
 	  echo "note: apt-get install libeigen3-dev to time Pinocchio from C++"
 	$(PY) bench/kernels.py
 	$(PY) bench/sundials_kernels.py
+	$(PY) bench/identify.py
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build

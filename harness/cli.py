@@ -25,6 +25,9 @@ ERRORS = {
     "harness.log.read": "LogError",
     "harness.profiles": "ProfileError",
     "harness.batch": "BatchError",
+    "harness.inverse": "MotionError",
+    "harness.identify": "IdentifyError",
+    "harness.replay": "ReplayError",
 }
 
 
@@ -186,6 +189,12 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     _writable(args.output, "-o/--output", ".fmu")
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
+    if args.params:
+        from .identify import read_params
+        from .simulate import apply_sets
+
+        params = read_params(args.params)
+        robot = apply_sets(robot, {k: float(v) for k, v in params.items() if not isinstance(v, str)})
     platforms = args.platform or KNOWN
     out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction, platforms=platforms)
     print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation, {', '.join(platforms)}")
@@ -208,6 +217,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
     _check_grid(args.stop_time, args.step)
+    sets = _sets(args.set)
+    if args.params:
+        from .identify import read_params
+
+        sets = {**read_params(args.params), **sets}  # --set wins
     _writable(args.out, "--out")
     if args.plot:
         _writable(args.plot, "--plot")
@@ -224,7 +238,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         args.input,
         args.out,
         args.fmi,
-        _sets(args.set),
+        sets,
         args.plot,
         args.quiet,
         args.tolerance,
@@ -242,6 +256,15 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from .replay import replay
 
     _writable(args.out, "--out")
+    if args.plot:
+        _writable(args.plot, "--plot")
+    params = {}
+    if args.params:
+        from .identify import read_params
+
+        params = read_params(args.params)
+    if args.inverse:
+        return _inverse_replay(args, params)
     err = replay(
         args.log,
         args.robot,
@@ -252,11 +275,88 @@ def cmd_replay(args: argparse.Namespace) -> int:
         args.allow_truncated,
         quiet=args.quiet,
         argv=["manip", *args.argv],
+        topic=args.topic,
+        stamp=args.stamp,
+        params=params,
     )
+    if args.plot:
+        from .plot import plot_replay
+
+        plot_replay(args.out, args.plot)
     print(f"{args.out}: replay of {args.log}")
     print(f"{'joint':>8s} {'RMS error q':>14s} {'max error q':>14s}")
     for i, (r, m) in enumerate(zip(err["rms"], err["max"], strict=True)):
         print(f"{i + 1:8d} {r:14.6g} {m:14.6g}")
+    return 0
+
+
+def _replay_robot(args: argparse.Namespace, params: dict[str, float | str]):  # type: ignore[no-untyped-def]
+    """The robot of a replay: ROBOT, or the one the log names; with --params applied."""
+    from .inverse import recorded_parameters
+    from .replay import _recorded_robot
+    from .robots.resolve import resolve
+    from .simulate import apply_sets, fmu_for
+
+    spec = args.robot or _recorded_robot(args.log, args.allow_truncated)
+    if not spec:
+        raise ValueError(f"{args.log}: no robot recorded in the log: give ROBOT")
+    robot = fmu_for(spec, 2)[1] if spec.endswith(".fmu") else resolve(spec)
+    # our logs: the parameters the run was made with (as forward replay uses them), then --params
+    sets = {**recorded_parameters(args.log, args.allow_truncated, robot), **params}
+    return apply_sets(robot, {k: float(v) for k, v in sets.items() if not isinstance(v, str)})
+
+
+def _inverse_replay(args: argparse.Namespace, params: dict[str, float | str]) -> int:
+    import numpy as np
+
+    from .inverse import inverse_replay
+
+    robot = _replay_robot(args, params)
+    res = inverse_replay(args.log, robot, args.out, args.topic, args.stamp, args.window, args.polyorder,
+                         args.allow_truncated, argv=["manip", *args.argv])  # fmt: skip
+    if args.plot:
+        from .plot import plot_replay
+
+        plot_replay(args.out, args.plot, quantity="tau")
+    d = res.d
+    print(f"{args.out}: inverse dynamics of {args.log}: {len(d.t)} samples of {d.h:g} s, "
+          f"Savitzky-Golay window {d.window} samples")  # fmt: skip
+    if res.ignored_joints:
+        print(f"joints in the log but not in the robot, ignored: {', '.join(res.ignored_joints)}")
+    work = np.trapezoid(res.power, dx=d.h, axis=0)
+    loss = np.trapezoid(res.friction_loss, dx=d.h, axis=0)
+    print(f"{'joint':>8s} {'max |tau|':>12s} {'work':>12s} {'friction loss':>14s}")
+    for i in range(robot.n):
+        print(f"{i + 1:8d} {np.abs(res.tau[:, i]).max():12.6g} {work[i]:12.6g} {loss[i]:14.6g}")
+    return 0
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .identify import identify_friction, identify_inertia
+
+    _writable(args.out, "--out", ".toml")
+    robot = _replay_robot(args, {})
+    common = (args.topic, args.stamp, args.window, args.min_speed, args.allow_truncated)
+    if args.params == "friction":
+        ident = identify_friction(args.log, robot, *common)
+        rows = [(e.name, e.value, e.stderr) for e in ident.estimates]
+    else:
+        ident = identify_inertia(args.log, robot, args.params == "all", *common)  # type: ignore[assignment]
+        rows = [(nm, float(b), float(se)) for nm, b, se in zip(ident.names, ident.beta, ident.stderr, strict=True)]
+        rows += [(e.name, e.value, e.stderr) for e in ident.friction]
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(ident.toml(robot))
+    print(f"{args.out}: {ident.source}")
+    width = max(22, *(len(r[0]) for r in rows))
+    print(f"{'parameter':>{width}s} {'estimate':>14s} {'std. error':>12s}")
+    for name, value, se in rows:
+        print(f"{name:>{width}s} {value:14.6g} {se:12.3g}")
+    for i, (r, m) in enumerate(zip(ident.residual_rms, ident.samples, strict=True), start=1):
+        print(f"joint {i}: {m} samples used, RMS residual {r:.3g}")
+    if args.params != "friction" and getattr(ident, "links", None) is None:
+        print("no physically consistent set of link parameters has these base parameters: the links are unchanged")
     return 0
 
 
@@ -278,6 +378,17 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     print(info(args.log))
     return 0
+
+
+def _motion_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--topic", help="the JointState topic of a bag with several (default: /joint_states, or the only one)"
+    )
+    p.add_argument("--stamp", choices=("header", "log"), default="header",
+                   help="time samples by the messages' header stamps (default: when the sensor sampled) or by the "
+                   "log times (when the recorder received them)")  # fmt: skip
+    p.add_argument("--window", type=_positive(), default=0.021,
+                   help="the Savitzky-Golay differentiator's window in s (default 0.021)")
 
 
 def _robot_args(p: argparse.ArgumentParser) -> None:
@@ -314,6 +425,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="binaries to pack, NAME[,NAME...] of x86_64-linux, aarch64-linux, x86_64-windows and source "
         "(default: all four)",
     )
+    b.add_argument("--params", help="a PARAMS.toml of parameter values (`manip identify` writes one)")
     b.set_defaults(func=cmd_build)
     s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")
     s.add_argument("robot", nargs="?", default="rr", help="preset, .urdf, DH table or .fmu (default: rr)")
@@ -330,6 +442,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="runs/demo.mcap", help="the MCAP log (default runs/demo.mcap)")
     s.add_argument("--fmi", type=int, choices=(2, 3), default=2)
     s.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="set an FMU parameter")
+    s.add_argument("--params", help="a PARAMS.toml of parameter values (`manip identify` writes one; --set wins)")
     s.add_argument("--tolerance", type=_tolerance, help="relative tolerance in (0, 1) (default: the FMU's, 1e-6)")
     s.add_argument(
         "--pose-rate",
@@ -350,7 +463,25 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--from-state", action="store_true", help="start from the recorded initial q, qd")
     r.add_argument("--allow-truncated", action="store_true", help="replay the readable prefix of a truncated log")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--params", help="a PARAMS.toml of parameter values (`manip identify` writes one)")
+    r.add_argument("--plot", help="a PNG of the recorded and replayed q per joint, the error below (--inverse: tau)")
+    _motion_args(r)
+    r.add_argument("--inverse", action="store_true",
+                   help="replay the positions through inverse dynamics (logs of positions alone; docs/replay.md)")
+    r.add_argument("--polyorder", type=int, default=3, help="--inverse: the Savitzky-Golay degree (default 3)")
     r.set_defaults(func=cmd_replay)
+    idf = sub.add_parser("identify", help="identify friction and inertial parameters from a log's motion and efforts")
+    idf.add_argument("log")
+    idf.add_argument("robot", nargs="?", help="preset, .urdf, DH table or .fmu (default: the log's robot)")
+    idf.add_argument("--params", choices=("friction", "inertia", "all"), default="friction",
+                     help="what to identify: friction (viscous and Coulomb per joint; the default), inertia (the base "
+                     "inertial parameters, friction known), or all (both together)")  # fmt: skip
+    idf.add_argument("--out", required=True, help="the PARAMS.toml to write")
+    _motion_args(idf)
+    idf.add_argument("--min-speed", type=_positive("a speed in rad/s or m/s"), default=0.05,
+                     help="samples of a joint faster than this are sliding (default 0.05)")
+    idf.add_argument("--allow-truncated", action="store_true", help="use the readable prefix of a truncated log")
+    idf.set_defaults(func=cmd_identify)
     bt = sub.add_parser("batch", help="run the simulations of a sweep / Monte Carlo spec on Dask")
     bt.add_argument("spec", help="the batch spec (TOML; see harness/batch.py)")
     bt.add_argument("--out", required=True, help="output directory: runs/, results/, summary.parquet")

@@ -84,3 +84,50 @@ def figure(run: Run) -> Figure:
     axes[0].set_title(f"{meta.get('robot', '')}: joint states, torques, and when each joint is stuck by friction")
     fig.tight_layout()
     return fig
+
+
+def replay_figure(run: Run, quantity: str = "q") -> Figure:
+    """A replay's log: per joint, the recorded and the replayed q (forward replay) or effort and the
+    estimated τ (inverse replay, where the log has efforts; else its smoothed q against the recorded),
+    and below each the difference, on the replay's time grid."""
+    meta = run.metadata.get("manip", {})
+    names = run.joint_names
+    n = len(names)
+    types = json.loads(meta.get("joint_types", "null")) or ["revolute"] * n
+    t = run.t
+    rec = run.frames["/recorded/joint_states"]
+    t_rec = rec.index.to_numpy()
+    key, k_unit = ("q", 0) if quantity == "q" else ("tau", 2)
+    ours = run.array("/joint_states", key)
+    theirs = run.array("/recorded/joint_states", key)
+    if quantity == "tau" and np.isnan(theirs).all():  # positions only: the smoothed q against the recorded
+        key, k_unit, ours, theirs = "q", 0, run.array("/joint_states", "q"), run.array("/recorded/joint_states", "q")
+    label = {"q": "q", "tau": "τ"}[key]
+    fig, axes = plt.subplots(2 * n, 1, sharex=True, figsize=(10, 2.6 * n + 1), height_ratios=[3, 1.4] * n)
+    for i in range(n):
+        unit = UNITS[types[i]][k_unit]
+        top, bottom = axes[2 * i], axes[2 * i + 1]
+        top.plot(t_rec, theirs[:, i], lw=1.6, color="0.6", label="recorded")
+        top.plot(t, ours[:, i], lw=1, color=f"C{i}", label="replayed" if quantity == "q" else "inverse dynamics")
+        top.set_ylabel(f"{names[i]}\n{label} [{unit}]", fontsize=8)
+        top.grid(alpha=0.3)
+        err = ours[:, i] - np.interp(t, t_rec, theirs[:, i])
+        bottom.plot(t, err, lw=1, color=f"C{i}")
+        bottom.set_ylabel(f"error [{unit}]", fontsize=8)
+        bottom.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("t [s]")
+    axes[-1].set_xlim(t[0], t[-1])
+    what = "inverse dynamics" if meta.get("kind") == "inverse replay" else "replay"
+    axes[0].set_title(f"{meta.get('robot', '')}: {what} of {Path(meta.get('log', run.path.name)).name}")
+    fig.tight_layout()
+    return fig
+
+
+def plot_replay(log: str | Path, png: str | Path, quantity: str = "q") -> Path:
+    fig = replay_figure(load(log), quantity)
+    png = Path(png)
+    png.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+    return png

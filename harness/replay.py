@@ -53,13 +53,13 @@ def _check_monotonic(t: np.ndarray, what: str) -> None:
 
 
 def _ros_decoder(schema, names: list[str], topic: str, path: Path):  # type: ignore[no-untyped-def]
-    """A JointState (cdr) message as columns in the robot's joint order: q, qd, effort."""
+    """A JointState (cdr) message as columns in the robot's joint order: q, qd, effort, header stamp."""
     decode = DecoderFactory().decoder_for("cdr", schema)
 
     def columns(data: bytes) -> dict[str, float]:
         m = decode(data)
         idx = _match(list(m.name), names, path)
-        out: dict[str, float] = {}
+        out: dict[str, float] = {"stamp": m.header.stamp.sec * 1e9 + m.header.stamp.nanosec}
         ok_pos, ok_vel, ok_eff = (len(v) == len(m.name) for v in (m.position, m.velocity, m.effort))
         for k, i in enumerate(idx):
             out[f"q[{k + 1}]"] = m.position[i] if ok_pos else np.nan
@@ -97,9 +97,14 @@ def _gather(
     return t, np.column_stack(cols) if cols else np.zeros((t.size, 0))
 
 
-def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False) -> Recorded:
+def read_recording(
+    path: str | Path, robot: Robot, allow_truncated: bool = False, topic: str | None = None, stamp: str = "header"
+) -> Recorded:
     """The inputs and states of a log, read in blocks (harness.log.read): /input/tau and /joint_states
-    of ours, or a ROS 2 bag's JointState (cdr) channel."""
+    of ours, or a ROS 2 bag's JointState (cdr) channel (``topic``, default: the first), timed by the
+    messages' header stamps or the log times (``stamp``; ours: the same)."""
+    if stamp not in ("header", "log"):
+        raise ReplayError(f"--stamp must be header or log, got {stamp!r}")
     names = robot.joint_names
     n = len(names)
     hint = "" if allow_truncated else "; --allow-truncated replays the readable prefix"
@@ -113,7 +118,7 @@ def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False
         topics = src.topics()
         decoders: dict[int, ChannelDecoder] = {}
         ros_topic = None
-        if "/input/tau" in topics:
+        if "/input/tau" in topics and topic in (None, "/joint_states", "/input/tau"):
             kind = "manip"
             decoders[topics["/input/tau"]] = ChannelDecoder(
                 JointTorques, namer_for("manip.JointTorques"), _torques_checker(names, path)
@@ -123,14 +128,18 @@ def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False
                 decoders[js] = decoders_for(src, {js: src.channels[js]})[js]
         else:
             kind = "ros2"
+            states = {}
             for cid, ch in sorted(src.channels.items()):
                 schema = src.schemas.get(ch.schema_id)
                 if ch.message_encoding == "cdr" and schema is not None and schema.name == ROS_JOINT_STATE:
-                    ros_topic = ch.topic
-                    decoders[cid] = ChannelDecoder(None, namer_for(""), _ros_decoder(schema, names, ch.topic, path))
-                    break
-            if ros_topic is None:
+                    states.setdefault(ch.topic, (cid, schema))
+            if topic is not None and topic not in states:
+                raise ReplayError(f"{path}: no {ROS_JOINT_STATE} topic {topic!r}; the log has {sorted(states)}")
+            if not states:
                 raise ReplayError(f"{path}: no /input/tau channel and no {ROS_JOINT_STATE} channel with efforts")
+            ros_topic = topic if topic is not None else next(iter(states))
+            cid, schema = states[ros_topic]
+            decoders[cid] = ChannelDecoder(None, namer_for(""), _ros_decoder(schema, names, ros_topic, path))
         by_topic: dict[str, list[tuple[np.ndarray, dict[str, np.ndarray]]]] = {}
         for got in read_columns(src, decoders, block=100_000):
             for cid, cols in got.items():
@@ -161,10 +170,13 @@ def read_recording(path: str | Path, robot: Robot, allow_truncated: bool = False
             k = int(bad[0])
             raise ReplayError(
                 f"{path}: {ros_topic} message at {st[k] * 1e-9:.9f} s has {int(efforts[k])} "
-                f"efforts for {int(joints[k])} joints"
+                f"efforts for {int(joints[k])} joints (a log of positions: `manip replay --inverse`)"
             )
+        if stamp == "header":
+            st = np.concatenate([b[1]["stamp"] for b in blocks]).astype(np.int64)
         _, qd = _gather(blocks, "qd", n)
-        t_in, tau = _gather(blocks, "effort", n)
+        _, tau = _gather(blocks, "effort", n)
+        t_in = st
         _check_monotonic(t_in, f"{ros_topic}")
     _check_monotonic(st, "/joint_states")
     params = json.loads(meta.get("parameters", "{}")) if kind == "manip" else {}
@@ -200,6 +212,9 @@ def replay(
     step: float | None = None,
     quiet: bool = True,
     argv: list[str] | None = None,
+    topic: str | None = None,
+    stamp: str = "header",
+    params: dict[str, float | str] | None = None,
 ) -> dict[str, list[float]]:
     if interpolate not in ("zoh", "linear"):
         raise ReplayError(f"--interpolate must be zoh or linear, got {interpolate!r}")
@@ -208,14 +223,14 @@ def replay(
         if not spec:
             raise ReplayError(f"{log}: no robot recorded in the log: give ROBOT or FMU")
     fmu, robot = fmu_for(spec, version)
-    rec = read_recording(log, robot, allow_truncated)
+    rec = read_recording(log, robot, allow_truncated, topic, stamp)
     t_in = rec.t_ns
     if step is None:
         dt = np.diff(t_in)
         step = float(np.median(dt)) * 1e-9 if dt.size else 1e-3
     t0 = int(t_in[0])
     steps = round(float(t_in[-1] - t0) * 1e-9 / step)
-    sets: dict[str, float | str] = dict(rec.parameters)
+    sets: dict[str, float | str] = {**rec.parameters, **(params or {})}
     if from_state and rec.q.size:
         for i in range(robot.n):
             sets[f"q0[{i + 1}]"] = float(rec.q[0, i])

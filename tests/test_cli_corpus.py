@@ -92,6 +92,25 @@ CORPUS: list[tuple[list[str], str]] = [
     (["batch", "spec.toml", "--out", "b", "--scheduler", "bogus"], "'bogus' is not a Dask scheduler address"),
     (["batch", "spec.toml", "--out", "b", "--scheduler", "tcp://host"], "is not a Dask scheduler address"),
     (["batch", "spec.toml", "--out", "text.mcap"], "--out: 'text.mcap' is not a directory"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--inverse", "--window", "5"], "--window 5 s is longer than the motion"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--inverse", "--window", "0"], "--window: 0 must be"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--inverse", "--polyorder", "9"], "--polyorder must be 2 to 6"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--inverse", "--topic", "/nope"], "no JointState topic '/nope'"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--stamp", "gps"], "argument --stamp: invalid choice"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--plot", "/proc/x.png"], "--plot: cannot write '/proc/x.png'"),
+    (["replay", LOG, "rr", "--out", "o.mcap", "--params", "nope.toml"], "--params: nope.toml: no such file"),
+    # identify
+    (["identify", LOG, "rr", "--out", "p.txt"], "--out: 'p.txt' must end in .toml"),
+    (["identify", LOG, "rr", "--out", "p.toml"], "joint 2 (theta2) slides faster than --min-speed 0.05 in 0 samples"),
+    (["identify", LOG, "rr", "--out", "p.toml", "--min-speed", "0"], "--min-speed: 0 must be"),
+    (["identify", LOG, "rr", "--out", "p.toml", "--params", "mass"], "argument --params: invalid choice"),
+    (["identify", LOG, "rr", "--out", "p.toml", "--params", "inertia"], "the motion excites 3 of the robot's 6 base"),
+    (["identify", LOG, "panda", "--out", "p.toml"], "are not the robot's"),
+    (["identify", "text.mcap", "rr", "--out", "p.toml"], "not an MCAP file"),
+    (["identify", LOG, "rr"], "required: --out"),
+    (["simulate", "rr", "--params", "notoml.toml"], "--params: notoml.toml: not a TOML file"),
+    (["simulate", "rr", "--params", "listparam.toml"], "a parameter is a number"),
+    (["build", "rr", "-o", "x.fmu", "--params", "adir"], "--params: adir is a directory"),
     # info and dynamics
     (["info", "text.mcap"], "not an MCAP file"),
     (["info", "empty.mcap"], "an empty file"),
@@ -131,6 +150,7 @@ def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "notoml.toml").write_text("this is = not toml [")
     (d / "unknown.toml").write_text('robot = "rr"\nshell = "rm -rf /"\n')
     (d / "spec.toml").write_text('robot = "rr"\nstop_time = 0.01\n')
+    (d / "listparam.toml").write_text('"link[1].mass" = [1, 2]\n')
     with (d / "huge.yaml").open("wb") as f:
         f.truncate(2 << 20)
     data = Path(LOG).read_bytes()

@@ -10,12 +10,13 @@ from __future__ import annotations
 import ctypes as C
 import hashlib
 import html
+import json
 import math
 import shutil
 import tempfile
 import uuid
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -97,6 +98,7 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
     lines = ["manip-robot 1", f"n {robot.n}"]
     lines += [f"joint {i + 1} {j.type} {j.frame}" for i, j in enumerate(robot.joints)]
     lines.append(f"# {robot.name}: {robot.source}".replace("\n", " "))
+    lines.append(f"#joint_names {json.dumps(robot.joint_names)}")  # a comment to the FMU: for `manip replay FMU`
 
     def put(name: str, value: float) -> None:
         value = float(value)
@@ -403,14 +405,21 @@ def parse_robot_file(text: str) -> tuple[Robot, dict[str, float]]:
     n = int(lines[1].split()[1])
     kinds = [tuple(ln.split()[2:4]) for ln in lines[2 : 2 + n]]
     name, source = "robot", ""
+    names: list[str] = []
     values: dict[str, float] = {}
     for ln in lines[2 + n :]:
+        if ln.startswith("#joint_names "):
+            names = json.loads(ln.split(" ", 1)[1])
+            continue
         if ln.startswith("#"):
             name, _, source = ln[2:].partition(": ")
             continue
         key, val = ln.split()
         values[key] = float(val)
-    return robot_from_values(kinds, values, name, source), values
+    robot = robot_from_values(kinds, values, name, source)
+    if len(names) == robot.n:
+        robot = replace(robot, joints=tuple(replace(j, name=nm) for j, nm in zip(robot.joints, names, strict=True)))
+    return robot, values
 
 
 def robot_from_values(

@@ -24,6 +24,12 @@ decodes them from it. Equivalent .proto:
       double potential = 3;
       double total = 4;
     }
+    message JointPower {                 // W, per joint (inverse replay)
+      google.protobuf.Timestamp timestamp = 1;
+      repeated string name = 2;
+      repeated double power = 3;         // tau_i qd_i
+      repeated double friction_loss = 4; // tau_f_i qd_i
+    }
 """
 
 from __future__ import annotations
@@ -50,6 +56,12 @@ FIELDS: dict[str, list[tuple[str, int, int]]] = {  # message -> (field, type, la
         ("kinetic", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
         ("potential", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
         ("total", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
+    ],
+    "JointPower": [
+        ("timestamp", F.TYPE_MESSAGE, F.LABEL_OPTIONAL),
+        ("name", F.TYPE_STRING, F.LABEL_REPEATED),
+        ("power", F.TYPE_DOUBLE, F.LABEL_REPEATED),
+        ("friction_loss", F.TYPE_DOUBLE, F.LABEL_REPEATED),
     ],
 }
 
@@ -79,3 +91,4 @@ _CLASSES = _classes()
 JointFriction = _CLASSES["JointFriction"]
 JointTorques = _CLASSES["JointTorques"]
 Energy = _CLASSES["Energy"]
+JointPower = _CLASSES["JointPower"]

@@ -37,7 +37,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .schemas import Energy, JointFriction, JointTorques
+from .schemas import Energy, JointFriction, JointPower, JointTorques
 from .templates import Template, varint5
 
 CHUNK_SIZE = 256 * 1024
@@ -261,6 +261,18 @@ class RunLog:
         for name, a, b, c in zip(self.names, q, qd, effort, strict=True):
             msg.joints.add(name=name, position=a, velocity=b, effort=c)
         self.ch["/recorded/joint_states"].log(msg.SerializeToString(), log_time=t_ns)
+
+    def power(self, t_ns: int, power: Sequence[float], friction_loss: Sequence[float]) -> None:
+        """Per-joint power and friction loss (inverse replay), on /inverse/power (made on first use)."""
+        if "/inverse/power" not in self.ch:
+            schema = foxglove.Schema(name=JointPower.DESCRIPTOR.full_name, encoding="protobuf",
+                                     data=build_file_descriptor_set(JointPower).SerializeToString())  # fmt: skip
+            self.ch["/inverse/power"] = foxglove.Channel(
+                "/inverse/power", schema=schema, message_encoding="protobuf", context=self._ctx
+            )
+        msg = JointPower(name=self.names, power=list(power), friction_loss=list(friction_loss))
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+        self.ch["/inverse/power"].log(msg.SerializeToString(), log_time=t_ns)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.w.write_metadata(name, data)
