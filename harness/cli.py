@@ -338,7 +338,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     _writable(args.out, "--out", ".toml")
     robot = _replay_robot(args, {})
-    common = (args.topic, args.stamp, args.window, args.min_speed, args.allow_truncated)
+    common = (args.topic, args.stamp, args.window, args.min_speed, args.allow_truncated, args.polyorder)
     if args.params == "friction":
         ident = identify_friction(args.log, robot, *common)
         rows = [(e.name, e.value, e.stderr) for e in ident.estimates]
@@ -389,6 +389,7 @@ def _motion_args(p: argparse.ArgumentParser) -> None:
                    "log times (when the recorder received them)")  # fmt: skip
     p.add_argument("--window", type=_positive(), default=0.021,
                    help="the Savitzky-Golay differentiator's window in s (default 0.021)")
+    p.add_argument("--polyorder", type=int, default=3, help="the Savitzky-Golay degree, 2 to 6 (default 3)")
 
 
 def _robot_args(p: argparse.ArgumentParser) -> None:
@@ -468,7 +469,6 @@ def build_parser() -> argparse.ArgumentParser:
     _motion_args(r)
     r.add_argument("--inverse", action="store_true",
                    help="replay the positions through inverse dynamics (logs of positions alone; docs/replay.md)")
-    r.add_argument("--polyorder", type=int, default=3, help="--inverse: the Savitzky-Golay degree (default 3)")
     r.set_defaults(func=cmd_replay)
     idf = sub.add_parser("identify", help="identify friction and inertial parameters from a log's motion and efforts")
     idf.add_argument("log")

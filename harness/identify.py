@@ -86,7 +86,7 @@ class Samples:
 
 
 def _samples(log: str | Path, robot: Robot, topic: str | None, stamp: str, window: float,
-             allow_truncated: bool) -> Samples:  # fmt: skip
+             allow_truncated: bool, polyorder: int = 3) -> Samples:  # fmt: skip
     try:
         m = read_motion(log, robot, topic, stamp, allow_truncated)
     except MotionError as e:
@@ -108,10 +108,12 @@ def _samples(log: str | Path, robot: Robot, topic: str | None, stamp: str, windo
         w = max(5, round(window / h) | 1)
         if w > len(t):
             raise IdentifyError(f"--window {window:g} s is longer than the motion ({len(t)} samples)")
-        qdd = savgol_filter(qd, w, 3, deriv=1, delta=h, axis=0, mode="interp")
+        if not 2 <= polyorder <= 6 or polyorder + 2 > w:
+            raise IdentifyError(f"--polyorder must be 2 to 6 and below the window's {w} samples, got {polyorder}")
+        qdd = savgol_filter(qd, w, polyorder, deriv=1, delta=h, axis=0, mode="interp")
     else:
         try:
-            d = differentiate(m.t, m.q, window)
+            d = differentiate(m.t, m.q, window, polyorder)
         except MotionError as e:
             raise IdentifyError(str(e)) from None
         q, qd, qdd = d.q, d.qd, d.qdd
@@ -151,10 +153,11 @@ def identify_friction(
     window: float = 0.021,
     min_speed: float = 0.05,
     allow_truncated: bool = False,
+    polyorder: int = 3,
 ) -> Identification:
     if not (min_speed > 0 and math.isfinite(min_speed)):
         raise IdentifyError(f"--min-speed must be a finite number > 0, got {min_speed}")
-    s = _samples(log, robot, topic, stamp, window, allow_truncated)
+    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder)
     q, qd, qdd, tau = s.q, s.qd, s.qdd, s.tau
     dyn = Dynamics(robot)
     tau_id = np.array([dyn.rnea(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
@@ -228,6 +231,7 @@ def identify_inertia(
     window: float = 0.021,
     min_speed: float = 0.05,
     allow_truncated: bool = False,
+    polyorder: int = 3,
 ) -> InertialIdentification:
     """The base inertial parameters (harness.regressor), with the robot's friction known, or identified
     together with it (``with_friction``: viscous and Coulomb per joint)."""
@@ -235,7 +239,7 @@ def identify_inertia(
 
     if not (min_speed > 0 and math.isfinite(min_speed)):
         raise IdentifyError(f"--min-speed must be a finite number > 0, got {min_speed}")
-    s = _samples(log, robot, topic, stamp, window, allow_truncated)
+    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder)
     n, p = robot.n, 10 * robot.n
     # rows: a joint at a sample where it slides (a stuck joint's friction torque is whatever holds it)
     sliding = _sliding(robot, s.qd, min_speed, both_ways=with_friction)

@@ -199,6 +199,8 @@ def differentiate(t: np.ndarray, q: np.ndarray, window: float = 0.021, polyorder
     from scipy.interpolate import CubicSpline
     from scipy.signal import savgol_filter
 
+    if not 2 <= polyorder <= 6:
+        raise MotionError(f"--polyorder must be 2 to 6 (q'' needs 2), got {polyorder}")
     if len(t) < 2:
         raise MotionError(f"{len(t)} sample: differentiating needs a motion of many samples")
     h = float(np.median(np.diff(t)))
@@ -261,8 +263,6 @@ def inverse_replay(
 
     if not (window > 0 and math.isfinite(window)):
         raise MotionError(f"--window must be a finite number of seconds > 0, got {window}")
-    if not 2 <= polyorder <= 6:
-        raise MotionError(f"--polyorder must be 2 to 6 (q'' needs 2), got {polyorder}")
     m = read_motion(log, robot, topic, stamp, allow_truncated)
     d = differentiate(m.t, m.q, window, polyorder)
     res = inverse_dynamics(robot, d)

@@ -308,3 +308,30 @@ def test_identified_parameters_close_the_loop(tmp_path):
 
     err = replay(log, str(fmu), tmp_path / "rep.mcap", from_state=True)
     assert max(err["max"]) < 1e-5, err
+
+
+def test_base_parameters_with_noisy_positions_are_within_three_standard_errors(tmp_path):
+    """A bag of positions with 2e-6 rad of Gaussian noise (a 21-bit encoder's step is 3e-6 rad) and
+    efforts: q' and q'' from a 51 ms window of degree 5; every base parameter and friction coefficient
+    (`all`) within 3 of its Newey-West standard errors."""
+    from harness.identify import identify_inertia
+    from harness.regressor import link_pi
+
+    rng = np.random.default_rng(21)
+    fr = {"joint[1].viscous": 0.3, "joint[1].coulomb": 0.4, "joint[1].static": 0.4, "joint[2].viscous": 0.1,
+          "joint[2].coulomb": 0.2, "joint[2].static": 0.2}  # fmt: skip
+    links = random_links(rng, rr())
+    log = simulate("rr", 8.0, 1e-3, "chirp:3,2:0.2:2", tmp_path / "log.mcap",
+                   sets={**links, "friction_model": "smooth", **fr}, quiet=True).out  # fmt: skip
+    run = load(log)
+    t_ns = np.round(run.t * 1e9).astype(np.int64)
+    q = run.array("/joint_states", "q") + np.random.default_rng(5).normal(0, 2e-6, (len(t_ns), 2))
+    bag = tmp_path / "noisy.mcap"
+    write_bag(bag, {"/joint_states": {"names": ["theta1", "theta2"], "stamp": t_ns, "log": t_ns, "q": q,
+                                      "effort": applied_at_samples(run)}})  # fmt: skip
+    ident = identify_inertia(bag, apply_sets(rr(), fr), True, window=0.051, min_speed=0.3, polyorder=5)
+    truth = np.concatenate([link_pi(ln) for ln in apply_sets(rr(), links).links])
+    z = (ident.beta - ident.beta_of.of(truth)) / ident.stderr
+    assert np.abs(z).max() < 3, z
+    for e in ident.friction:
+        assert abs(e.value - fr[e.name]) < 3 * e.stderr, e
