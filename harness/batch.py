@@ -399,6 +399,7 @@ def run_batch(
                     for row in fut.result():
                         _save(out, row, ids)
                         bar.update()
+                    fut.release()  # saved: the worker need not hold the rows (and logs) for us any longer
                 run_wall = time.perf_counter() - t_runs
             finally:
                 for f in futures:

@@ -192,6 +192,7 @@ class Session:
         if self.used:
             r.reset()
         self.used = True
+        r.log.clear()  # the last run's messages: a batch worker's instance lives for thousands of runs
         r.initialize(tolerance=tolerance, **sets)
         vals = writer.read_outputs(read_into) if writer else read_outputs()
         n_log = len(r.log)

@@ -547,7 +547,8 @@ class Sequence:
 
     def no_variables(self) -> None:
         """Types the FMU has no variables of: none is fine, any is an Error."""
-        name = "String" if self.fz.version == 2 else self.fz.rng.choice(("String", "Float32", "UInt8", "UInt64"))
+        kinds = ("String", "Float32", "Int8", "UInt8", "Int16", "UInt16", "UInt32", "UInt64", "Binary")
+        name = "String" if self.fz.version == 2 else self.fz.rng.choice(kinds)
         n = self.fz.rng.choice((0, 0, 1, 3))
         vr = (C.c_uint * n)(*[self.fz.a_vr(("Real",)) for _ in range(n)]) if n else None
         buf = (C.c_uint64 * max(n, 1))()
@@ -556,6 +557,11 @@ class Sequence:
         if self.fz.version == 2:
             f = self.fz._fn(f"fmi2{verb}{name}", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p)
             status = f(self.inst, vr, n, buf)
+        elif name == "Binary":  # (instance, vr, nvr, valueSizes, values, nValues)
+            sizes = (C.c_size_t * max(n, 1))()
+            f = self.fz._fn(f"fmi3{verb}Binary", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p, C.c_void_p,
+                            C.c_size_t)  # fmt: skip
+            status = f(self.inst, vr, n, sizes, buf, n)
         else:
             f = self.fz._fn(f"fmi3{verb}{name}", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p, C.c_size_t)
             status = f(self.inst, vr, n, buf, n)
@@ -781,7 +787,23 @@ class Sequence:
                 "fmi3SetTime",
                 "fmi3ActivateModelPartition",
                 "fmi3GetClock",
+                "fmi3SetClock",
                 "fmi3EvaluateDiscreteStates",
+                "fmi3GetNumberOfVariableDependencies",
+                "fmi3GetVariableDependencies",
+                "fmi3SetContinuousStates",
+                "fmi3GetContinuousStateDerivatives",
+                "fmi3GetEventIndicators",
+                "fmi3GetNominalsOfContinuousStates",
+                "fmi3GetNumberOfEventIndicators",
+                "fmi3GetIntervalDecimal",
+                "fmi3GetIntervalFraction",
+                "fmi3GetShiftDecimal",
+                "fmi3GetShiftFraction",
+                "fmi3SetIntervalDecimal",
+                "fmi3SetIntervalFraction",
+                "fmi3SetShiftDecimal",
+                "fmi3SetShiftFraction",
             )
         name = rng.choice(names)
         f = getattr(self.fz.dll, name)

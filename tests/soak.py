@@ -5,7 +5,8 @@
 1. instantiate -> simulate -> reset -> simulate -> free cycles in the C master (every result bitwise the
    first), resident memory every 1,000 cycles: flat within 1 MiB after the warm-up;
 2. valgrind memcheck over fewer cycles: no error, no definite or indirect leak;
-3. a batch of many runs on two Dask workers: no run lost, each worker's resident memory flat.
+3. a batch of many runs on two Dask workers: no run lost, each worker's resident memory flat over
+   the second half of its runs (the first half warms it up: caches, the allocator's arenas).
 Prints one line per check; exit status 1 if one fails.
 """
 
@@ -96,10 +97,13 @@ def batch(runs: int, tmp: Path) -> bool:
     good = lost == 0 and len(df) == runs
     parts = []
     for pid, w in df.sort_values("index").groupby("worker_pid"):
+        # a worker's first thousand runs warm it up (Python's caches, the allocator's arenas): then flat
         r = w["worker_rss_mb"].to_numpy()
-        growth = (r[-1] - r[len(r) // 10]) * 1024
-        good &= growth <= 4 * RSS_SLACK_KIB
-        parts.append(f"worker {pid}: {len(r)} runs, RSS {r[len(r) // 10]:.1f} -> {r[-1]:.1f} MiB (+{growth:.0f} KiB)")
+        warm = len(r) // 2
+        growth = (r[-1] - r[warm]) * 1024
+        good &= growth <= RSS_SLACK_KIB
+        parts.append(f"worker {pid}: {len(r)} runs, RSS {r[0]:.1f} / {r[warm]:.1f} / {r[-1]:.1f} MiB at runs 1 / "
+                     f"{warm + 1} / {len(r)} (+{growth:.0f} KiB over the second half)")  # fmt: skip
     print(
         f"batch: {runs} runs on 2 workers, {lost} lost, {'; '.join(parts)}, {time.perf_counter() - t0:.0f} s: "
         f"{'ok' if good else 'FAILED'}"

@@ -295,3 +295,18 @@ def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path)
         for p in (worker, sched):
             p.terminate()
             p.wait(timeout=30)
+
+
+def test_a_batch_of_400_runs_on_two_workers_loses_none(tmp_path):
+    """The short version of `make soak`'s 5,000 runs: every run is in the summary once, from two workers,
+    each row with its worker's resident memory (the soak checks that it stays flat)."""
+    spec = tmp_path / "many.toml"
+    spec.write_text(
+        'robot = "rr"\nstop_time = 0.02\nlog = false\ninputs = ["sine:2:1"]\n[monte_carlo]\nruns = 400\nseed = 3\n'
+        '[monte_carlo.params]\n"link[2].mass" = { dist = "uniform", low = 0.5, high = 2.0 }\n'
+    )
+    df = run_batch(spec, tmp_path / "out", workers=2, quiet=True)
+    assert len(df) == 400 and df["run"].is_unique and (df["status"] == "ok").all()
+    assert sorted(df["index"]) == list(range(400))
+    assert df["worker_pid"].nunique() == 2 and (df["worker_rss_mb"] > 0).all()
+    assert len(list((tmp_path / "out" / "results").glob("*.json"))) == 400
