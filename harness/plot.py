@@ -119,7 +119,8 @@ def replay_figure(run: Run, quantity: str = "q") -> Figure:
     axes[-1].set_xlabel("t [s]")
     axes[-1].set_xlim(t[0], t[-1])
     what = "inverse dynamics" if meta.get("kind") == "inverse replay" else "replay"
-    axes[0].set_title(f"{meta.get('robot', '')}: {what} of {Path(meta.get('log', run.path.name)).name}")
+    source = run.metadata.get("manip.replay", {}).get("log") or meta.get("log") or run.path.name
+    axes[0].set_title(f"{meta.get('robot', '')}: {what} of {Path(source).name}")
     fig.tight_layout()
     return fig
 

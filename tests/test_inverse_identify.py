@@ -335,3 +335,18 @@ def test_base_parameters_with_noisy_positions_are_within_three_standard_errors(t
     assert np.abs(z).max() < 3, z
     for e in ident.friction:
         assert abs(e.value - fr[e.name]) < 3 * e.stderr, e
+
+
+def test_the_replay_plot_overlays_recorded_and_replayed_q_with_the_error_below(tmp_path):
+    from harness.plot import replay_figure
+    from harness.replay import replay
+
+    rec = Path(__file__).resolve().parents[1] / "recordings" / "rr_falling_stick_slip.mcap"
+    replay(rec, None, tmp_path / "rep.mcap")
+    fig = replay_figure(load(tmp_path / "rep.mcap"))
+    axes = fig.axes
+    assert len(axes) == 4 and "replay of rr_falling_stick_slip.mcap" in axes[0].get_title()
+    recorded, replayed = axes[0].get_lines()
+    np.testing.assert_array_equal(recorded.get_ydata(), replayed.get_ydata())  # bitwise: the error row is 0
+    assert np.all(axes[1].get_lines()[0].get_ydata() == 0.0)
+    assert axes[0].get_ylabel().endswith("q [rad]") and axes[1].get_ylabel() == "error [rad]"
