@@ -59,17 +59,22 @@ class Identification:
 
     def toml(self, robot: Robot) -> str:
         lines = [f"# {self.source}", "# estimate  # standard error; per joint: sliding samples, RMS residual"]
-        for e in self.estimates:
-            lines.append(f'"{e.name}" = {e.value!r}  # ± {e.stderr:.3g}')
-        coulomb = {e.name.split(".")[0]: e.value for e in self.estimates if e.name.endswith(".coulomb")}
-        for i, j in enumerate(robot.joints, start=1):
-            key = f"joint[{i}]"
-            if key in coulomb:
-                static = max(j.friction.static, coulomb[key])
-                lines.append(f'"{key}.static" = {static!r}  # kept (not identified), at least the Coulomb estimate')
+        lines += _friction_lines(robot, self.estimates)
         for i, (r, m) in enumerate(zip(self.residual_rms, self.samples, strict=True), start=1):
             lines.append(f"# joint[{i}]: {m} sliding samples, RMS residual {r:.3g}")
         return "\n".join(lines) + "\n"
+
+
+def _friction_lines(robot: Robot, estimates: list[Estimate]) -> list[str]:
+    """PARAMS.toml lines of friction estimates, and each joint's static friction kept, at least its
+    Coulomb estimate."""
+    lines = [f'"{e.name}" = {e.value!r}  # ± {e.stderr:.3g}' for e in estimates]
+    coulomb = {e.name.split(".")[0]: e.value for e in estimates if e.name.endswith(".coulomb")}
+    for i, j in enumerate(robot.joints, start=1):
+        if f"joint[{i}]" in coulomb:
+            static = max(j.friction.static, coulomb[f"joint[{i}]"])
+            lines.append(f'"joint[{i}].static" = {static!r}  # kept (not identified), at least the Coulomb estimate')
+    return lines
 
 
 @dataclass
@@ -86,7 +91,9 @@ class Samples:
 
 
 def _samples(log: str | Path, robot: Robot, topic: str | None, stamp: str, window: float,
-             allow_truncated: bool, polyorder: int = 3) -> Samples:  # fmt: skip
+             allow_truncated: bool, polyorder: int = 3, min_speed: float = 0.05) -> Samples:  # fmt: skip
+    if not (min_speed > 0 and math.isfinite(min_speed)):
+        raise IdentifyError(f"--min-speed must be a finite number > 0, got {min_speed}")
     try:
         m = read_motion(log, robot, topic, stamp, allow_truncated)
     except MotionError as e:
@@ -155,9 +162,7 @@ def identify_friction(
     allow_truncated: bool = False,
     polyorder: int = 3,
 ) -> Identification:
-    if not (min_speed > 0 and math.isfinite(min_speed)):
-        raise IdentifyError(f"--min-speed must be a finite number > 0, got {min_speed}")
-    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder)
+    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder, min_speed)
     q, qd, qdd, tau = s.q, s.qd, s.qdd, s.tau
     dyn = Dynamics(robot)
     tau_id = np.array([dyn.rnea(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)])
@@ -208,15 +213,7 @@ class InertialIdentification:
                 lines.append(f'"link[{i}].mass" = {ln.mass!r}')
                 lines += [f'"link[{i}].com[{k + 1}]" = {float(v)!r}' for k, v in enumerate(ln.com)]
                 lines += [f'"link[{i}].inertia[{k + 1}]" = {float(v)!r}' for k, v in enumerate(ln.inertia)]
-        for e in self.friction:
-            lines.append(f'"{e.name}" = {e.value!r}  # ± {e.stderr:.3g}')
-        coulomb = {e.name.split(".")[0]: e.value for e in self.friction if e.name.endswith(".coulomb")}
-        for i, j in enumerate(robot.joints, start=1):
-            if f"joint[{i}]" in coulomb:
-                static = max(j.friction.static, coulomb[f"joint[{i}]"])
-                lines.append(
-                    f'"joint[{i}].static" = {static!r}  # kept (not identified), at least the Coulomb estimate'
-                )
+        lines += _friction_lines(robot, self.friction)
         for i, (r, m) in enumerate(zip(self.residual_rms, self.samples, strict=True), start=1):
             lines.append(f"# joint[{i}]: {m} samples used, RMS residual {r:.3g}")
         return "\n".join(lines) + "\n"
@@ -237,9 +234,7 @@ def identify_inertia(
     together with it (``with_friction``: viscous and Coulomb per joint)."""
     from .regressor import base_parameters, link_pi, parameter_names, regressor
 
-    if not (min_speed > 0 and math.isfinite(min_speed)):
-        raise IdentifyError(f"--min-speed must be a finite number > 0, got {min_speed}")
-    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder)
+    s = _samples(log, robot, topic, stamp, window, allow_truncated, polyorder, min_speed)
     n, p = robot.n, 10 * robot.n
     # rows: a joint at a sample where it slides (a stuck joint's friction torque is whatever holds it)
     sliding = _sliding(robot, s.qd, min_speed, both_ways=with_friction)
@@ -253,7 +248,8 @@ def identify_inertia(
             F[:, i, 2 * i + 1] = np.sign(s.qd[:, i])
         cols.append(F)
     else:
-        y = y - np.array([Dynamics(robot).friction(v, "smooth") for v in s.qd])
+        dyn = Dynamics(robot)
+        y = y - np.array([dyn.friction(v, "smooth") for v in s.qd])
     Wall = np.concatenate(cols, axis=2)
     W, yv = Wall[sliding], y[sliding]  # (rows, columns) in sample order, joints within a sample
     # the structural base parameters, from a rich synthetic excitation of the same robot

@@ -234,8 +234,8 @@ class InverseResult:
     ignored_joints: list[str] = field(default_factory=list)  # in the log, not in the robot
 
 
-def inverse_dynamics(robot: Robot, d: Derivatives) -> InverseResult:
-    dyn = Dynamics(robot)
+def inverse_dynamics(robot: Robot, d: Derivatives, dyn: Dynamics | None = None) -> InverseResult:
+    dyn = dyn or Dynamics(robot)
     tau_id = np.array([dyn.rnea(q, qd, qdd) for q, qd, qdd in zip(d.q, d.qd, d.qdd, strict=True)])
     tau_f = np.array([dyn.friction(qd, "smooth") for qd in d.qd])
     tau = tau_id + tau_f
@@ -265,9 +265,9 @@ def inverse_replay(
         raise MotionError(f"--window must be a finite number of seconds > 0, got {window}")
     m = read_motion(log, robot, topic, stamp, allow_truncated)
     d = differentiate(m.t, m.q, window, polyorder)
-    res = inverse_dynamics(robot, d)
-    res.ignored_joints = m.ignored_joints
     dyn = Dynamics(robot)
+    res = inverse_dynamics(robot, d, dyn)
+    res.ignored_joints = m.ignored_joints
     n = robot.n
     t_ns = np.round((d.t - d.t[0]) * 1e9).astype(np.int64)  # the log starts at 0, as a run's does
     poses = [dyn.tool_pose(q) for q in d.q]
