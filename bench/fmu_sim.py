@@ -17,8 +17,11 @@ Each scenario runs four ways in the same command:
      (the torques tabulated before the loop, so that it times the FMI calls);
   4. the reference: Pinocchio ABA + scipy LSODA on the same motion (the torques as continuous
      functions, smooth tanh friction in place of stick-slip, one solve_ivp call).
-Then the floor: the same FMU from C on a motion that needs one CVODE step per communication
-step (no friction, no gravity, 0.01 N m), the fixed cost of a 1 ms co-simulation step.
+The arm has no joint stops in these runs (the reference has none). Then the open-loop motion with the
+Panda's stops on (its published ranges, plastic stops; docs/joint-limits.md), from C, beside the same run
+with them off: the arm falls onto its stops and rests on them instead of flailing. Then the floor: the same
+FMU from C on a motion that needs one CVODE step per communication step (no friction, no gravity,
+0.01 N m), the fixed cost of a 1 ms co-simulation step.
 
 Runs 1, 2, 3 and the floor are the best of REPEATS = 7 (on a noisy machine single runs vary by
 50 %). Prints real-time factors, ratios and counters.
@@ -122,7 +125,8 @@ def main() -> int:
     ap.add_argument("--stop", type=float, default=10.0)
     args = ap.parse_args()
     stop, steps = args.stop, round(args.stop / H)
-    robot = panda().with_friction(FRICTION)
+    limited = panda().with_friction(FRICTION)
+    robot = limited.without_limits()
     n = robot.n
     scenarios = [
         Scenario("open-loop", -9.81, tuple(robot.q0), (3.0,) * n),
@@ -137,9 +141,16 @@ def main() -> int:
     vr = r.vr
     head = [str(ROOT / "build" / "fmu_driver"), str(so), (tmp / "x" / "resources").as_uri(), r.md.guid]
     tail = [str(n), *map(str, r.vr_tau)]
+    lim_fmu = build_fmu(limited, tmp / "panda-stops.fmu", 2, friction_model="stick_slip")
+    with zipfile.ZipFile(lim_fmu) as z:
+        z.extractall(tmp / "xs")
+    lim_md = Runner(lim_fmu, logging=False)
+    lim_head = [str(ROOT / "build" / "fmu_driver"), str(next((tmp / "xs" / "binaries" / "linux64").glob("*.so"))),
+                (tmp / "xs" / "resources").as_uri(), lim_md.md.guid]  # fmt: skip
+    lim_md.close()
 
-    def driver(amp: tuple[float, ...], *sets: str) -> list[str]:
-        return [*head, str(stop), str(H), str(TOL), ",".join(map(str, amp)), *tail, *sets]
+    def driver(amp: tuple[float, ...], *sets: str, stops: bool = False) -> list[str]:
+        return [*(lim_head if stops else head), str(stop), str(H), str(TOL), ",".join(map(str, amp)), *tail, *sets]
 
     rtf = lambda wall: stop / wall  # noqa: E731
     print(f"Panda-7, {stop:g} s, stick-slip friction, sinusoidal torques, h = 1 ms, tolerance {TOL:g}")
@@ -165,6 +176,17 @@ def main() -> int:
             f"{(fmpy_wall - c['wall']) / steps * 1e6:.1f} us per step; friction events {c['events']:.0f} "
             f"(FMPy run: {events})"
         )
+    sc = scenarios[0]
+    sets = [f"{vr['gravity[3]']}={sc.gravity_z}", *(f"{vr[f'q0[{i + 1}]']}={v}" for i, v in enumerate(sc.q0))]
+    off, on = counters["open-loop"], best_of(driver(sc.amp, *sets, stops=True))
+    counters["open-loop, stops on"] = on
+    print(f"{'open-loop: stops off (as above, C)':48s} {off['wall']:9.4f} {rtf(off['wall']):12.0f}")
+    print(f"{'open-loop: stops on (C)':48s} {on['wall']:9.4f} {rtf(on['wall']):12.0f}")
+    print(
+        f"{'':4s}stops on / off: {on['wall'] / off['wall']:.2f}x the wall time; stop events {on['limit_events']:.0f}, "
+        f"friction events {on['events']:.0f} (off: {off['events']:.0f}); CVODE steps {on['steps']:.0f} "
+        f"(off: {off['steps']:.0f})"
+    )
     floor = best_of(driver((0.01,) * n, f"{vr['gravity[3]']}=0", f"i{vr['friction_model']}=0"))
     counters["floor"] = floor
     print(f"{'floor: one CVODE step per step (C)':48s} {floor['wall']:9.4f} {rtf(floor['wall']):12.0f}")

@@ -27,6 +27,8 @@ FRICTION = {"friction_model": "smooth"}
 for i in range(1, 8):
     FRICTION.update({f"joint[{i}].viscous": 0.1 * i, f"joint[{i}].coulomb": 0.2 + 0.05 * i,
                      f"joint[{i}].static": 0.2 + 0.05 * i})  # fmt: skip
+# no stops: a joint resting on one carries its reaction, which identification does not model
+FRICTION.update({f"joint[{i}].{b}": s * float("inf") for i in range(1, 8) for b, s in (("lower", -1), ("upper", 1))})
 INPUT = "chirp:20,20,15,15,3,3,2:0.2:2"
 
 

@@ -46,7 +46,7 @@ def main() -> None:
         "pinned 7.1.1, kernels on": variant("pinned-kernels", True, True),
         "pinned 7.1.1, kernels off": variant("pinned-nokernels", True, False),
     }
-    robot = panda().with_friction(FRICTION)
+    robot = panda().without_limits().with_friction(FRICTION)  # as bench/fmu_sim.py: no stops (q0 = 0 hangs)
     tmp = Path(tempfile.mkdtemp(prefix="manip-bench-"))
     fmu = build_fmu(robot, tmp / "panda.fmu", 2, platforms=("x86_64-linux",))
     with zipfile.ZipFile(fmu) as z:

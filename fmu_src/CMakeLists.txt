@@ -32,6 +32,7 @@ set(MANIP_CORE_SOURCES
   core/cartesian.c
   core/energy.c
   core/friction.c
+  core/joint_limits.c
   core/linalg.c
   core/c_locale.c)
 

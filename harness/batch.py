@@ -28,7 +28,7 @@ instance, reset between runs. Results reach DIR/results/<id>.json as they come;
 DIR/summary.parquet (one row per run) is written at the end, and also on Ctrl-C. A row holds the
 run's settings, q_final[i], qd_final[i], max_abs_qdd, friction_energy_loss and input_work (integrals
 of tau_f . qd and tau . qd, trapezoid rule), energy_initial and energy_final (kinetic + potential:
-their change is input_work - friction_energy_loss), friction_events, the times (fmu_wall_s: the FMU run;
+their change is input_work - friction_energy_loss), friction_events, limit_events, the times (fmu_wall_s: the FMU run;
 wall_s: the whole run on the worker; worker_setup_s: the worker's one-time setup, on its first run), the
 worker's pid and resident memory after the run (worker_rss_mb) and the status.
 
@@ -222,7 +222,7 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
         numeric = {k: float(v) for k, v in run.params.items() if k not in ("friction_model", "integrator")}
         model = apply_sets(robot, numeric)
         dyn = functools.cache(lambda: Dynamics(model))  # the core model, built only when needed (logs, controllers)
-        q0 = np.array([float(run.params.get(f"q0[{i + 1}]", model.q0[i] if model.q0 else 0.0)) for i in range(robot.n)])
+        q0 = np.array([float(run.params.get(f"q0[{i + 1}]", model.start_q[i])) for i in range(robot.n)])
         tau_of = parse_profile(run.input, dyn, q0, run.stop_time)
         writer = None
         if run.log:
@@ -254,6 +254,7 @@ def run_one(fmu_bytes: bytes, sha: str, run: RunSpec) -> dict[str, Any]:
                 "energy_initial": res.energy[0],
                 "energy_final": res.energy[1],
                 "friction_events": res.events,
+                "limit_events": res.limit_events,
                 "fmu_wall_s": res.wall,
                 "status": "ok",
                 "error": "",

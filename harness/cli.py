@@ -121,7 +121,7 @@ def cmd_dynamics(args: argparse.Namespace) -> int:
 
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
     dyn = Dynamics(robot)
-    q0 = np.array(robot.q0) if robot.q0 else np.zeros(robot.n)
+    q0 = np.array(robot.start_q)
     q = _floats(args.q, robot.n, "q") if args.q else q0
     qd = _floats(args.qd, robot.n, "qd")
     np.set_printoptions(precision=6, suppress=True, linewidth=120)
@@ -189,6 +189,8 @@ def cmd_build(args: argparse.Namespace) -> int:
 
     _writable(args.output, "-o/--output", ".fmu")
     robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
+    if args.no_limits:
+        robot = robot.without_limits()
     if args.params:
         from .identify import read_params
         from .simulate import apply_sets
@@ -247,7 +249,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     if not args.quiet:
         print(
-            f"{res.out}: {res.steps} steps in {res.wall:.2f} s, {res.events} friction events, q = {np.round(res.q, 6)}"
+            f"{res.out}: {res.steps} steps in {res.wall:.2f} s, {res.events} friction events, "
+            f"{res.limit_events} stop events, q = {np.round(res.q, 6)}"
         )
     return 0
 
@@ -418,6 +421,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("none", "smooth", "stick_slip"),
         default="stick_slip",
         help="start value of the friction_model parameter (default stick_slip)",
+    )
+    b.add_argument(
+        "--no-limits",
+        action="store_true",
+        help="no joint stops and no effort limits (the robot's own are dropped; docs/joint-limits.md)",
     )
     b.add_argument(
         "--platform",

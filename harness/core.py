@@ -50,6 +50,10 @@ class _Joint(C.Structure):
         ("axis", C.c_double * 3),
         ("armature", C.c_double),
         ("friction", _Friction),
+        ("lower", C.c_double),
+        ("upper", C.c_double),
+        ("restitution", C.c_double),
+        ("effort_limit", C.c_double),
     ]
 
 
@@ -149,6 +153,7 @@ def fill_joint(dst: _Joint, j: Joint) -> None:
     dst.a, dst.alpha, dst.d, dst.theta = j.a, j.alpha, j.d, j.theta
     dst.xyz[:], dst.rpy[:], dst.axis[:] = j.xyz, j.rpy, j.axis
     dst.armature = j.armature
+    dst.lower, dst.upper, dst.restitution, dst.effort_limit = j.lower, j.upper, j.restitution, j.effort_limit
     f = j.friction
     dst.friction.viscous, dst.friction.coulomb, dst.friction.static_ = f.viscous, f.coulomb, f.static
     dst.friction.stribeck_velocity, dst.friction.smooth_velocity = f.stribeck_velocity, f.smooth_velocity

@@ -274,7 +274,7 @@ def inverse_replay(
     energy = np.array([dyn.energy(q, qd) for q, qd in zip(d.q, d.qd, strict=True)])
     block = np.column_stack([
         t_ns, d.q, d.qd, d.qdd, res.tau_friction, np.array([p for p, _ in poses]), np.array([w for _, w in poses]),
-        energy, res.tau, np.zeros((len(t_ns), n)),
+        energy, res.tau, np.zeros((len(t_ns), 3 * n)),  # the mode columns (stuck, at_limit) and tau_limit: 0
     ])  # fmt: skip
     meta = {
         "robot": robot.name, "n": str(n), "joint_names": json.dumps(robot.joint_names), "source": robot.source,

@@ -1,7 +1,8 @@
 """`--plot`: q, q̇, the input torque and the friction torque against time, and below them one row
-per joint showing when it is stuck (a band in the joint's colour). Units on every axis: rad, rad/s
-and N·m for revolute joints, m, m/s and N for prismatic ones. The input panel is left out where the
-input is zero throughout."""
+per joint showing when it is stuck (a band in the joint's colour). Where the arm has stops, the times a
+joint rests on one are shaded on the q panel in its colour and hatched in its row, and the stops'
+reactions get a panel. Units on every axis: rad, rad/s and N·m for revolute joints, m, m/s and N for
+prismatic ones. The input panel is left out where the input is zero throughout."""
 
 from __future__ import annotations
 
@@ -58,10 +59,14 @@ def figure(run: Run) -> Figure:
     tau = run.array("/input/tau", "tau")
     tf = run.array("/joint_friction", "tau_friction")
     stuck = run.array("/joint_friction", "stuck").astype(bool)
+    limits = "/joint_limits" in run.frames
+    at_limit = run.array("/joint_limits", "at_limit") != 0 if limits else np.zeros_like(stuck)
     panels = [(q, "q", 0), (qd, "q̇", 1)]
     if np.any(tau != 0):
         panels.append((tau, "input τ", 2))
     panels.append((tf, "friction τ_f", 2))
+    if at_limit.any():
+        panels.append((run.array("/joint_limits", "tau_limit"), "stop reaction τ_limit", 2))
     heights = [3] * len(panels) + [0.35 * n + 0.6]
     fig, axes = plt.subplots(
         len(panels) + 1, 1, sharex=True, figsize=(10, 2.3 * len(panels) + 0.5 * n + 1), height_ratios=heights
@@ -71,17 +76,24 @@ def figure(run: Run) -> Figure:
             ax.plot(t, data[:, i], lw=1, color=f"C{i}", label=f"{names[i]} [{UNITS[types[i]][k]}]")
         ax.set_ylabel(f"{label} [{_unit(types, k)}]")
         ax.grid(alpha=0.3)
+    for i in range(n):  # on a stop: shaded on the q panel
+        for start, width in _intervals(t, at_limit[:, i]):
+            axes[0].axvspan(start, start + width, color=f"C{i}", alpha=0.12, lw=0)
     band = axes[-1]
     for i in range(n):
         band.broken_barh(_intervals(t, stuck[:, i]), (n - 1 - i + 0.15, 0.7), color=f"C{i}", alpha=0.8)
+    for i in range(n) if limits else ():  # after the stuck bands: one collection per joint each
+        band.broken_barh(_intervals(t, at_limit[:, i]), (n - 1 - i + 0.15, 0.7), facecolor="none",
+                         edgecolor=f"C{i}", hatch="////", lw=0.8)  # fmt: skip
     band.set_yticks([n - 1 - i + 0.5 for i in range(n)], names, fontsize=8)
     band.set_ylim(0, n)
-    band.set_ylabel("stuck")
+    band.set_ylabel("stuck | on a stop (hatched)" if limits else "stuck")
     band.grid(alpha=0.3, axis="x")
     band.set_xlabel("t [s]")
     band.set_xlim(t[0], t[-1])
     axes[0].legend(loc="upper right", fontsize=8, ncol=min(n, 4))
-    axes[0].set_title(f"{meta.get('robot', '')}: joint states, torques, and when each joint is stuck by friction")
+    what = "stuck by friction or on a stop (shaded)" if limits else "stuck by friction"
+    axes[0].set_title(f"{meta.get('robot', '')}: joint states, torques, and when each joint is {what}")
     fig.tight_layout()
     return fig
 

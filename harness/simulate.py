@@ -53,6 +53,7 @@ class Result:
     max_abs_qdd: float | None = None
     friction_loss: float | None = None  # energy dissipated by friction, integral of tau_f . qd dt (trapezoid)
     input_work: float | None = None  # work of the applied torques, integral of tau . qd dt (tau held, trapezoid)
+    limit_events: int = 0  # impacts on the stops and departures from them
 
 
 def fmu_for(
@@ -163,6 +164,10 @@ class Session:
         ])  # fmt: skip
         self.read_outputs = self.runner.output_reader(outputs)
         self.read_outputs_into = self.runner.output_reader_at(outputs)  # straight into a log's row
+        limits = [f"tau_limit[{i + 1}]" for i in range(n)]
+        self.read_limits_into = (  # the stops' reactions, into their columns of the row (FMUs with stops)
+            self.runner.output_reader_at(self.runner.vrs(limits)) if limits[-1] in self.runner.vr else None
+        )
         self.used = False
         self.sha256 = hashlib.sha256(self.fmu.read_bytes()).hexdigest()
 
@@ -188,21 +193,22 @@ class Session:
         also track max |qdd| and integrate the input work and the friction loss, per step in Python (batch
         summaries); otherwise Python adds nothing per step but the FMI calls, the input and the log."""
         r, n, read_outputs, read_into = self.runner, self.n, self.read_outputs, self.read_outputs_into
+        read_limits = self.read_limits_into if writer is not None and writer.limits else None
         t0 = time.perf_counter()
         if self.used:
             r.reset()
         self.used = True
         r.log.clear()  # the last run's messages: a batch worker's instance lives for thousands of runs
         r.initialize(tolerance=tolerance, **sets)
-        vals = writer.read_outputs(read_into) if writer else read_outputs()
+        vals = writer.read_outputs(read_into, read_limits) if writer else read_outputs()
         n_log = len(r.log)
         energy0 = float(vals[4 * n + 7] + vals[4 * n + 8])
         max_qdd = loss = work = 0.0
         tau = np.zeros(n)
-        # stuck flags change only at friction events, each of which the FMU logs: read them again only
-        # after a step that logged something (every step when the FMU's logging is off)
+        # the modes (stuck, at_limit) change only at friction and stop events, each of which the FMU logs:
+        # read them again only after a step that logged something (every step when the FMU's logging is off)
         if writer:
-            writer.stuck(r.stuck_flags())
+            writer.modes(r.mode_flags())
         every_step = not r.logging
         ks = range(steps) if quiet or steps < 2000 else tqdm(range(steps), unit="step", leave=False)
         # Ctrl-C becomes KeyboardInterrupt here, between steps: inside the FMU's logger callback it was lost
@@ -217,7 +223,7 @@ class Session:
                 else:
                     r.set_tau(tau)
                 r.step(step)
-                vals = writer.read_outputs(read_into) if writer else read_outputs()
+                vals = writer.read_outputs(read_into, read_limits) if writer else read_outputs()
                 if summary:  # Python floats: cheaper than numpy reductions on n values
                     vl = vals.tolist()
                     max_qdd = max(max_qdd, *map(abs, vl[2 * n : 3 * n]))
@@ -229,7 +235,7 @@ class Session:
                 if on_step:
                     on_step(k, vals)
                 if writer and (len(r.log) > n_log or every_step):
-                    writer.stuck(r.stuck_flags())
+                    writer.modes(r.mode_flags())
                     for rec in r.log[n_log:]:
                         m = EVENT_TIME.match(rec.message)
                         if rec.category == "logEvents" and m:
@@ -250,6 +256,7 @@ class Session:
             vals[n : 2 * n].copy(),
             (energy0, float(vals[4 * n + 7] + vals[4 * n + 8])),
             *((max_qdd, loss, work) if summary else (None, None, None)),
+            int(r.get("limit_events")) if "limit_events" in r.vr else 0,
         )
 
 
@@ -295,11 +302,15 @@ def open_log(
         root, link_frames = _urdf_frames(robot)
     urdf = _display_urdf(robot)  # what Foxglove's 3D panel draws: geometry for every robot
 
+    # /joint_limits where the arm has stops: the robot's own, or ones set for this run
+    limits = robot.has_stops or any(k.endswith((".lower", ".upper")) for k in json.loads(meta.get("parameters", "{}")))
     if background:
         frames = (robot.joint_names, link_frames, root)
-        make = functools.partial(run_log_for, out, *frames, meta, urdf, pose_every, dyn.robot)
-        return BackgroundLog(out, robot.n, make)
-    log = RunLog(out, robot.joint_names, link_frames, root, meta, urdf=urdf, dyn=dyn, pose_every=pose_every)
+        make = functools.partial(run_log_for, out, *frames, meta, urdf, pose_every, dyn.robot, limits)
+        return BackgroundLog(out, robot.n, make, limits)
+    log = RunLog(
+        out, robot.joint_names, link_frames, root, meta, urdf=urdf, dyn=dyn, pose_every=pose_every, limits=limits
+    )
     return ForegroundLog(log, robot.n)
 
 
@@ -312,9 +323,12 @@ def run_log_for(
     urdf: str,
     pose_every: int,
     model: Robot,
+    limits: bool = False,
 ) -> RunLog:
     """A run's RunLog with a core model of its own (in the writer process, see open_log)."""
-    return RunLog(out, joint_names, link_frames, root, meta, urdf=urdf, dyn=Dynamics(model), pose_every=pose_every)
+    return RunLog(
+        out, joint_names, link_frames, root, meta, urdf=urdf, dyn=Dynamics(model), pose_every=pose_every, limits=limits
+    )
 
 
 def _check_enumerations(sets: dict[str, float | str]) -> None:
@@ -348,7 +362,7 @@ def simulate(
     fmu, robot = fmu_for(spec, version)
     model_robot = apply_sets(robot, {k: float(v) for k, v in sets.items() if k not in ("friction_model", "integrator")})
     dyn = Dynamics(model_robot)
-    q0 = np.array(model_robot.q0) if model_robot.q0 else np.zeros(robot.n)
+    q0 = np.array(model_robot.start_q)
     tau_of = parse_profile(profile, lambda: dyn, q0, stop_time)
     session = Session(fmu, robot)
     writer = None

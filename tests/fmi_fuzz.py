@@ -23,6 +23,7 @@ import argparse
 import ctypes as C
 import math
 import random
+import re
 import sys
 import tempfile
 import zipfile
@@ -66,6 +67,11 @@ class Var:
     lo: float
     hi: float
     start: float
+
+    @property
+    def infinite_ok(self) -> bool:
+        """A stop or an effort limit: +-inf means none, and the FMU takes it (its description says so)."""
+        return re.fullmatch(r"joint\[\d+\]\.(lower|upper|effort_limit)", self.name) is not None
 
     def settable(self, state: str) -> bool:
         if self.causality == "parameter":
@@ -501,7 +507,7 @@ class Sequence:
             r in self.fz.by_vr
             and self.fz.by_vr[r].type in self._types(want)
             and self.fz.by_vr[r].settable(self.state)
-            and math.isfinite(x)
+            and (math.isfinite(x) or (math.isinf(x) and self.fz.by_vr[r].infinite_ok))
             and self.fz.by_vr[r].lo <= x <= self.fz.by_vr[r].hi
             for r, x in zip(refs, stored, strict=True)
         )

@@ -59,7 +59,8 @@ def check(fmus, robot: Robot, model: pin.Model, friction: bool, version: int = 2
     data = model.createData()
     tau = pin.computeGeneralizedGravity(model, data, q0) + 0.5  # near gravity compensation: a slow, smooth motion
     ref = pin_reference(model, q0, tau, FRICTION if friction else None)
-    got = fmu_final_q(fmus, robot.with_friction(FRICTION), tau, friction, version)
+    # Pinocchio's ABA has no stops and no effort limits: the FMU's arm has none either
+    got = fmu_final_q(fmus, robot.without_limits().with_friction(FRICTION), tau, friction, version)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-6)
     assert np.abs(got - q0).max() > 1e-2  # it did move
 

@@ -98,7 +98,7 @@ def test_two_instances_in_two_threads_equal_running_alone(fmus):
 
 def test_energy_is_conserved_without_friction_and_torque(fmus):
     """Frictionless, torque-free Panda at tolerance 1e-9: relative drift of K + U below 1e-7 over 10 s."""
-    r = Runner(fmus.get(panda(), 2))
+    r = Runner(fmus.get(panda().without_limits(), 2, key="panda_free"))  # stops would take energy (e = 0)
     r.initialize(tolerance=1e-9, friction_model="none", **{f"qd0[{i + 1}]": 0.5 for i in range(7)})
     E = []
     for _ in range(10_000):
@@ -293,7 +293,7 @@ def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restar
     from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
-    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_stick_slip_free")
     q, retries = {}, {}
     for tol in (1e-10, 1e-11, 1e-12):
         r = Runner(path)
@@ -322,7 +322,7 @@ def test_held_inputs_that_jump_are_absorbed_into_cvodes_history(fmus, inputs):
     from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
-    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_stick_slip_free")
     amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
 
     def drive(t: float, r: Runner) -> np.ndarray:

@@ -101,7 +101,7 @@ def test_corrupted_truncated_and_foreign_states_are_refused_and_a_good_state_res
     for cut in (0, 1, 4, HEADER - 1, HEADER, len(data) // 2, len(data) - 1):
         cases[f"cut{cut}"] = data[:cut]
     cases["longer"] = data + b"\0"
-    cases["version"] = resealed(data[:4] + struct.pack("<I", 3) + data[8:])
+    cases["version"] = resealed(data[:4] + struct.pack("<I", 2) + data[8:])  # format 2 had no stop modes
     cases["parameter count"] = resealed(data[:28] + struct.pack("<I", 1) + data[32:])
     cases["n"] = resealed(data[:8] + struct.pack("<I", 3) + data[12:])
     cases["fmi state"] = resealed(data[:12] + struct.pack("<I", 7) + data[16:])
@@ -111,13 +111,17 @@ def test_corrupted_truncated_and_foreign_states_are_refused_and_a_good_state_res
     cases["inf t"] = resealed(data[:HEADER] + struct.pack("<d", float("inf")) + data[HEADER + 8 :])
     d = HEADER + 8 + 2 * 2 * 8  # dir[1] of the 2-joint arm
     cases["dir"] = resealed(data[:d] + struct.pack("<d", 0.5) + data[d + 8 :])
+    a = HEADER + 8 + (7 * 2 + 12) * 8  # at_limit[1]
+    cases["at_limit"] = resealed(data[:a] + struct.pack("<d", 2.0) + data[a + 8 :])
+    cases["limit events"] = resealed(data[:a + 16] + struct.pack("<d", -1.0) + data[a + 24 :])
     cases["other FMU"] = foreign
     reasons = set()
     for name, bad in cases.items():
         msg = refused(r, bad, name)
         reasons.add(msg.split(":")[-1].strip())
         assert r.time == t0, name
-    assert {"the checksum does not match (corrupted)", "it is the state of another FMU (its GUID differs)"} <= reasons
+    assert {"the checksum does not match (corrupted)", "it is the state of another FMU (its GUID differs)",
+            "a stop's mode is out of range", "the limit event count is not a count"} <= reasons
     with pytest.raises(FMICallException):  # FMI: after an Error, no step until a state is restored
         r.fmu.doStep(r.time, 1e-3)
     deserialize_and_set(r, data)

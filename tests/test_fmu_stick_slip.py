@@ -179,7 +179,7 @@ def test_a_joint_that_creeps_away_from_rest_does_not_chatter(fmus, version):
     from harness.robots.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
-    path = fmus.get(panda().with_friction(fr), version, key="panda_stick_slip")
+    path = fmus.get(panda().without_limits().with_friction(fr), version, key="panda_stick_slip_free")
     amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
     params = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}, "friction_model": "stick_slip"}
     _, out, r = simulate(path, 5.0, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=1e-6, **params)
@@ -199,7 +199,7 @@ def test_stop_indicators_that_reuse_the_last_right_hand_side_keep_the_accuracy(f
     from harness.robots.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
-    path = fmus.get(panda().with_friction(fr), 2, key="panda_stick_slip")
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_stick_slip_free")
     amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
     params = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}, "friction_model": "stick_slip"}
     q, stats = {}, {}

@@ -4,6 +4,7 @@ times), noise, and bad input."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 import tomllib
@@ -263,6 +264,8 @@ def test_base_inertial_parameters_of_a_monte_carlo_of_inertias(tmp_path, name, d
     nominal = preset(name)
     rng = np.random.default_rng(7)
     fr = {f"joint[{i + 1}].viscous": 0.2 for i in range(nominal.n)}
+    # no stops: a joint resting on one carries the stop's reaction, which the regressor does not model
+    fr |= {f"joint[{i + 1}].{b}": s * math.inf for i in range(nominal.n) for b, s in (("lower", -1), ("upper", 1))}
     for k in range(draws):
         sets = {**random_links(rng, nominal), **fr}
         log = simulate(name, stop, 1e-3, f"chirp:{amp}:0.2:2", tmp_path / f"{name}{k}.mcap",

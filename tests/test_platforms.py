@@ -61,9 +61,9 @@ def run(fmu_dir: Path, version: int, platform: str, n: int, *extra: str, binary:
     token = md.guid if version == 2 else md.instantiationToken
     tau = TAU.get(n, [0.4 * (-1) ** i for i in range(n)])
     taus = [a for i in range(n) for a in ("--set", f"{vrs[f'tau[{i + 1}]']}={tau[i]}")]
-    if n == 7:  # the Panda hangs from the ceiling at q = 0 and swings (a bounded motion; on the floor it flails)
+    if n == 7:  # the Panda hangs from the ceiling near q = 0 (joint 4's range ends at -0.0698) and swings
         taus += ["--set", f"{vrs['gravity[3]']}=9.81"]
-        taus += [a for i in range(n) for a in ("--set", f"{vrs[f'q0[{i + 1}]']}=0")]
+        taus += [a for i in range(n) for a in ("--set", f"{vrs[f'q0[{i + 1}]']}={-0.1 if i == 3 else 0}")]
     outs = ",".join(str(vrs[f"{b}[{i + 1}]"]) for b in ("q", "qd") for i in range(n))
     res_dir = paths[1] + ("\\" if "wine" in master else "")
     cmd = [*master, "--fmi", str(version), "--binary", paths[0], "--resources", res_dir, "--token", token,

@@ -4,14 +4,34 @@
 #include "c_locale.h"
 
 #include <locale.h>
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
+
+/* "inf", "+inf", "-inf", "infinity" (any case): C99's strtod reads them, msvcrt's does not. Returns 1 and
+ * sets *v and *end where s is one. */
+static int read_infinity(const char *s, char **end, double *v)
+{
+    const char *p = s;
+    while (*p == ' ' || *p == '\t') ++p;
+    const int neg = *p == '-';
+    if (*p == '-' || *p == '+') ++p;
+    static const char inf[] = "infinity";
+    int k = 0;
+    while (k < 8 && (p[k] | 0x20) == inf[k]) ++k;
+    if (k != 3 && k != 8) return 0;
+    *v = neg ? -INFINITY : INFINITY;
+    if (end) *end = (char *)(p + k);
+    return 1;
+}
 
 #if defined(_WIN32)
 
 /* MSVCRT / UCRT: the _l variants take a locale object; nothing process- or thread-wide changes. */
 double manip_strtod_c(const char *s, char **end)
 {
+    double inf;
+    if (read_infinity(s, end, &inf)) return inf;
     _locale_t c = _create_locale(LC_NUMERIC, "C");
     if (!c) return strtod(s, end); /* out of memory: the host's locale is the only one left */
     const double v = _strtod_l(s, end, c);
@@ -59,6 +79,8 @@ static void leave(c_scope s)
 
 double manip_strtod_c(const char *s, char **end)
 {
+    double inf;
+    if (read_infinity(s, end, &inf)) return inf;
     const c_scope sc = enter_c();
     const double v = strtod(s, end);
     leave(sc);

@@ -72,6 +72,10 @@ typedef struct {
     double xyz[3], rpy[3], axis[3];
     double armature;  /* rotor inertia reflected to the joint, >= 0 */
     manip_friction friction;
+    /* Hard stops and the actuator's limit (joint_limits.c). */
+    double lower, upper;  /* stops: -inf / +inf where there is none; lower <= upper */
+    double restitution;   /* e in [0, 1]: qd+ = -e qd- at an impact (0: plastic) */
+    double effort_limit;  /* the actuator's torque or force is clipped to +-effort_limit (0 or +inf: none) */
 } manip_joint;
 
 typedef struct {
@@ -217,6 +221,28 @@ void manip_stick_slip_indicators(const manip_model *m, const int *stuck, const d
  * qdd, tau_f. Returns the number of joints released via *released (may be NULL). */
 int manip_stick_slip_modes(manip_model *m, const double *q, const double *qd, const double *tau,
                            int *stuck, double *dir, double *qdd, double *tau_f, int *released);
+
+/* ---- joint_limits.c: hard stops (unilateral constraints with impacts) ----- */
+/* The actuator's torque clipped to +-effort_limit (0 or +inf: unchanged). */
+double manip_clip_effort(const manip_joint *J, double tau);
+/* M qdd = tau - V - G - tau_f + tau_limit with the locked joints (stuck[i] by friction, or at_limit[i] = -1/+1
+ * resting on the lower/upper stop) held at qdd_i = 0. Free joints get the friction of `friction_kind`
+ * (manip_friction_model; stick-slip: the Coulomb sign of dir, as manip_stick_slip_solve). A stuck joint's
+ * reaction is its friction tau_f_i; a joint on a stop has tau_f_i = 0 and the stop's reaction tau_limit_i
+ * (valid while it pushes the joint off the stop: -at_limit_i tau_limit_i >= 0). tau_limit is 0 elsewhere
+ * and may be NULL; at_limit may be NULL (no joint on a stop). */
+int manip_constrained_solve(manip_model *m, const double *q, const double *qd, const double *tau, int friction_kind,
+                            const int *stuck, const int *at_limit, const double *dir, double *qdd, double *tau_f,
+                            double *tau_limit);
+/* The impact of the joints in contact with a stop (contact[i] = -1 lower, +1 upper, 0 free): joint impulses
+ * p (n, 0 off the active set A) with  M (qd+ - qd-) = p,  qd+_i = -e_i qd-_i on A (0 for a joint on A that
+ * did not move into its stop), and every impulse pushing
+ * off its stop (contact_i p_i <= 0). A starts as the joints moving into their stops and those resting on them;
+ * a joint whose impulse would pull it onto its stop leaves A, and a joint in contact left moving into its stop
+ * joins it (an active-set solve of the impact's complementarity problem: at most 2 n + 2 solves). Writes qd+
+ * (qd_plus, may alias qd_minus) and p (may be NULL). */
+int manip_limit_impact(manip_model *m, const double *q, const double *qd_minus, const int *contact, const double *e,
+                       double *qd_plus, double *impulse);
 
 #ifdef __cplusplus
 }

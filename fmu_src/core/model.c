@@ -57,6 +57,9 @@ manip_model *manip_create(int n, char *msg, size_t msglen)
         m->joint[i].frame = MANIP_MDH;
         m->joint[i].axis[2] = 1.0;
         m->joint[i].friction.smooth_velocity = 1e-3;
+        m->joint[i].lower = -INFINITY; /* no stops, no effort limit */
+        m->joint[i].upper = INFINITY;
+        m->joint[i].effort_limit = INFINITY;
         m->link[i].mass = 1.0;
     }
     m->gravity[2] = -9.81;
@@ -187,6 +190,18 @@ static int check_joint(manip_model *m, int i)
                           f->coulomb);
     if (!(f->smooth_velocity > 0.0))
         return manip_fail(m, MANIP_EINVAL, "joint[%d].smooth_velocity = %g: must be > 0", k, f->smooth_velocity);
+    /* stops: -inf <= lower <= upper <= inf, neither NaN, neither on the wrong infinity */
+    if (isnan(J->lower)) return manip_fail(m, MANIP_EINVAL, "joint[%d].lower is NaN (-inf: no lower stop)", k);
+    if (isnan(J->upper)) return manip_fail(m, MANIP_EINVAL, "joint[%d].upper is NaN (+inf: no upper stop)", k);
+    if (J->lower == INFINITY) return manip_fail(m, MANIP_EINVAL, "joint[%d].lower = +inf: no position is allowed", k);
+    if (J->upper == -INFINITY) return manip_fail(m, MANIP_EINVAL, "joint[%d].upper = -inf: no position is allowed", k);
+    if (J->lower > J->upper)
+        return manip_fail(m, MANIP_EINVAL, "joint[%d].lower = %g > joint[%d].upper = %g", k, J->lower, k, J->upper);
+    if (!(J->restitution >= 0.0 && J->restitution <= 1.0))
+        return manip_fail(m, MANIP_EINVAL, "joint[%d].restitution = %g: must be in [0, 1]", k, J->restitution);
+    if (!(J->effort_limit >= 0.0))
+        return manip_fail(m, MANIP_EINVAL, "joint[%d].effort_limit = %g: must be >= 0 (0 or +inf: no limit)", k,
+                          J->effort_limit);
     return MANIP_OK;
 }
 

@@ -12,7 +12,7 @@
 #define FMU_DEFAULT_TOLERANCE 1e-6
 /* Absolute tolerance = relative tolerance * this (per state component). */
 #define FMU_ATOL_SCALE 1.0
-/* Stick-slip events allowed within one communication step before the step is refused. */
+/* Stick-slip and stop events allowed within one communication step before the step is refused. */
 #define FMU_MAX_EVENTS_PER_STEP 10000
 /* CVODE internal steps allowed within one communication step. */
 #define FMU_MAX_INTERNAL_STEPS 100000
@@ -31,6 +31,7 @@ enum {
     FMU_STAT_REINITS,      /* CVODE re-initializations (events, state restores) */
     FMU_STAT_ROOTS_REUSED, /* root-function calls at a step's end that reused the last right-hand side */
     FMU_STAT_INPUT_JUMPS,  /* communication points where held inputs jumped: Nordsieck z1 recomputed */
+    FMU_STAT_LIMIT_EVENTS, /* impacts on the joint stops and departures from them */
     FMU_NSTATS
 };
 

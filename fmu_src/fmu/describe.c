@@ -42,17 +42,19 @@ __attribute__((visibility("default"))) int manip_fmu_describe(const char *resour
     }
     fclose(f);
     /* validate the start values as ExitInitializationMode would */
-    const int bad = manip_finalize(fi->model);
+    int bad = manip_finalize(fi->model);
     if (bad) fprintf(stderr, "invalid parameter: %s\n", manip_error(fi->model));
+    else if (fmu_check_start_in_range(fi)) bad = 4; /* the reason went to the logger */
     fmu_free(fi);
     return bad ? 3 : 0;
 }
 
 /* Solver statistics for drivers and benchmarks, FMU_NSTATS counters in the order of
- * config.h's FMU_STAT_* (steps, RHS calls, root-function calls, friction events, ...). */
+ * config.h's FMU_STAT_* (steps, RHS calls, root-function calls, friction events, ..., stop events). */
 __attribute__((visibility("default"))) void manip_fmu_statistics(void *instance, long out[FMU_NSTATS])
 {
     const fmu_instance *fi = instance;
     fmu_integrator_stats(fi, out);
     out[FMU_STAT_EVENTS] = fi->friction_events;
+    out[FMU_STAT_LIMIT_EVENTS] = fi->limit_events;
 }

@@ -104,8 +104,9 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
     fi->tau_f = calloc(nn, sizeof(double)); fi->dir = calloc(nn, sizeof(double));
     fi->stuck = calloc(nn, sizeof(int)); fi->scratch = calloc(10 * nn + 16, sizeof(double));
     fi->starting = calloc(nn, sizeof(int)); fi->dtau = calloc(nn, sizeof(double));
+    fi->at_limit = calloc(nn, sizeof(int)); fi->tau_limit = calloc(nn, sizeof(double));
     if (!fi->q0 || !fi->qd0 || !fi->tau || !fi->q || !fi->qd || !fi->qdd || !fi->tau_f || !fi->dir || !fi->stuck ||
-        !fi->starting || !fi->dtau ||
+        !fi->starting || !fi->dtau || !fi->at_limit || !fi->tau_limit ||
         !fi->scratch || fmu_build_variables(fi)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory building a %d-joint instance", n);
         return -1;
@@ -131,7 +132,8 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
             return -1;
         }
         const fmu_var *x = &fi->vars[k]; /* the file is untrusted (an FMU can be edited): checked as fmi2SetReal */
-        if (!isfinite(v) || v < x->min || v > x->max || (x->integer && (fabs(v) > 2147483647.0 || v != (double)(int)v))) {
+        if (isnan(v) || (isinf(v) && !x->infinite_ok) || v < x->min || v > x->max ||
+            (x->integer && (fabs(v) > 2147483647.0 || v != (double)(int)v))) {
             fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: %s = %s: must be a finite %s in [%g, %g]", path, lineno,
                     key, val, x->integer ? "integer" : "number", x->min, x->max);
             return -1;
@@ -207,6 +209,7 @@ void fmu_free(fmu_instance *fi)
     manip_free(fi->model);
     free(fi->q0); free(fi->qd0); free(fi->tau); free(fi->q); free(fi->qd); free(fi->qdd);
     free(fi->tau_f); free(fi->dir); free(fi->stuck); free(fi->scratch); free(fi->starting); free(fi->dtau);
+    free(fi->at_limit); free(fi->tau_limit);
     free(fi->vars);
     free(fi->start);
     free(fi->name);
@@ -234,19 +237,34 @@ fmu_status fmu_enter_initialization(fmu_instance *fi, int tolerance_defined, dou
     return FMU_OK;
 }
 
+int fmu_check_start_in_range(fmu_instance *fi)
+{
+    for (int i = 0; i < fi->n; ++i) {
+        const manip_joint *J = &fi->model->joint[i];
+        if (fi->q0[i] >= J->lower && fi->q0[i] <= J->upper) continue;
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "invalid parameter: q0[%d] = %g is outside [joint[%d].lower, "
+                "joint[%d].upper] = [%g, %g]", i + 1, fi->q0[i], i + 1, i + 1, J->lower, J->upper);
+        return -1;
+    }
+    return 0;
+}
+
 fmu_status fmu_exit_initialization(fmu_instance *fi)
 {
     if (manip_finalize(fi->model)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "invalid parameter: %s", manip_error(fi->model));
         return FMU_ERROR;
     }
+    if (fmu_check_start_in_range(fi)) return FMU_ERROR;
     memcpy(fi->q, fi->q0, (size_t)fi->n * sizeof(double));
     memcpy(fi->qd, fi->qd0, (size_t)fi->n * sizeof(double));
     memset(fi->stuck, 0, (size_t)fi->n * sizeof(int));
     memset(fi->starting, 0, (size_t)fi->n * sizeof(int));
     memset(fi->dir, 0, (size_t)fi->n * sizeof(double));
+    memset(fi->at_limit, 0, (size_t)fi->n * sizeof(int));
     fmu_clear_input_derivatives(fi);
     fi->friction_events = 0;
+    fi->limit_events = 0;
     if (fmu_initial_modes(fi) || fmu_integrator_create(fi)) return FMU_ERROR;
     fi->outputs_valid = 0;
     fi->state = ST_STEP;
@@ -344,8 +362,9 @@ fmu_status fmu_set_real(fmu_instance *fi, const unsigned *vr, size_t nvr, const 
         fmu_var *x = fmu_lookup(fi, vr[k]);
         if (!x || x->type != VT_REAL) return bad_vr(fi, vr[k], "Real/Float64");
         if (!can_set(fi, x)) return refuse_set(fi, x);
-        if (!isfinite(v[k])) {
-            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s = %g refused: the value must be finite", x->name, v[k]);
+        if (isnan(v[k]) || (isinf(v[k]) && !x->infinite_ok)) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s = %g refused: the value must be %s", x->name, v[k],
+                    x->infinite_ok ? "a number (+-inf: none)" : "finite");
             return FMU_ERROR;
         }
         if (v[k] < x->min || v[k] > x->max) {
@@ -455,12 +474,14 @@ struct fmu_saved {
     int n, nparams, state, friction_events;
     double time;
     double data[]; /* q, qd, dir, tau (n each), f_ext, n_ext (3 each), stuck, starting (n each, as doubles),
-                    * dtau (n), df_ext, dn_ext (3 each), then every parameter in variable order */
+                    * dtau (n), df_ext, dn_ext (3 each), at_limit (n), limit_events (1), then every parameter in
+                    * variable order */
 };
 
-static size_t saved_doubles(const fmu_instance *fi) { return (size_t)7 * (size_t)fi->n + 12 + (size_t)fi->nparams; }
+enum { SAVED_FIXED = 13 }; /* f_ext, n_ext, df_ext, dn_ext, limit_events */
+static size_t saved_doubles(const fmu_instance *fi) { return (size_t)8 * (size_t)fi->n + SAVED_FIXED + (size_t)fi->nparams; }
 static size_t saved_size(const fmu_instance *fi) { return sizeof(fmu_saved) + saved_doubles(fi) * sizeof(double); }
-static double *saved_params(const fmu_instance *fi, fmu_saved *s) { return s->data + 7 * (size_t)fi->n + 12; }
+static double *saved_params(const fmu_instance *fi, fmu_saved *s) { return s->data + 8 * (size_t)fi->n + SAVED_FIXED; }
 
 static int is_saved_state(const fmu_instance *fi, const fmu_saved *s)
 {
@@ -472,7 +493,7 @@ static int is_saved_state(const fmu_instance *fi, const fmu_saved *s)
  *   number of parameters.
  * Importers keep states on disk and send them between processes: every field is checked before use. */
 #define SERIAL_MAGIC 0x53504e4du /* "MNPS" */
-#define SERIAL_VERSION 2u        /* 2: the parameters are part of the state */
+#define SERIAL_VERSION 3u        /* 2: the parameters are part of the state; 3: the stops' modes */
 enum { SERIAL_HEADER = 8 * 4, SERIAL_CRC_AT = 6 * 4 };
 
 size_t fmu_state_size(const fmu_instance *fi) { return SERIAL_HEADER + (1 + saved_doubles(fi)) * sizeof(double); }
@@ -501,7 +522,8 @@ static const char *invalid_state(const fmu_instance *fi, fmu_saved *s)
 {
     static const char *what[] = {"time, q or qd is not finite", "an input or input derivative is not finite",
                                  "a friction mode flag is out of range", "the FMI state is out of range",
-                                 "the friction event count is negative", "a parameter is out of its range"};
+                                 "the friction event count is negative", "a parameter is out of its range",
+                                 "a stop's mode is out of range", "the limit event count is not a count"};
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
     if (s->state != ST_INSTANTIATED && s->state != ST_INITIALIZATION && s->state != ST_STEP &&
@@ -519,12 +541,18 @@ static const char *invalid_state(const fmu_instance *fi, fmu_saved *s)
         if (d[k] != 0.0 && d[k] != 1.0) return what[2];
     for (size_t k = 6 * n + 6; k < 7 * n + 12; ++k)
         if (!isfinite(d[k])) return what[1];
+    for (size_t k = 7 * n + 12; k < 8 * n + 12; ++k)
+        if (d[k] != -1.0 && d[k] != 0.0 && d[k] != 1.0) return what[6];
+    if (!(d[8 * n + 12] >= 0.0 && d[8 * n + 12] <= 2147483647.0) || d[8 * n + 12] != floor(d[8 * n + 12]))
+        return what[7];
     const double *p = saved_params(fi, s);
     for (int k = 0, j = 0; k < fi->nvars; ++k) {
         const fmu_var *x = &fi->vars[k];
         if (x->causality != CA_PARAMETER) continue;
         const double v = p[j++];
-        if (!isfinite(v) || v < x->min || v > x->max || (x->integer && v != (double)(int)v)) return what[5];
+        if (isnan(v) || (isinf(v) && !x->infinite_ok) || v < x->min || v > x->max ||
+            (x->integer && v != (double)(int)v))
+            return what[5];
     }
     return NULL;
 }
@@ -563,6 +591,8 @@ fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
     memcpy(d + 6 * n + 6, fi->dtau, n * sizeof(double));
     memcpy(d + 7 * n + 6, fi->df_ext, 3 * sizeof(double));
     memcpy(d + 7 * n + 9, fi->dn_ext, 3 * sizeof(double));
+    for (size_t i = 0; i < n; ++i) d[7 * n + 12 + i] = fi->at_limit[i];
+    d[8 * n + 12] = fi->limit_events;
     double *p = saved_params(fi, s);
     for (int k = 0; k < fi->nvars; ++k)
         if (fi->vars[k].causality == CA_PARAMETER) *p++ = fi->vars[k].real ? *fi->vars[k].real : *fi->vars[k].integer;
@@ -622,6 +652,8 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     memcpy(fi->dtau, d + 6 * n + 6, n * sizeof(double));
     memcpy(fi->df_ext, d + 7 * n + 6, 3 * sizeof(double));
     memcpy(fi->dn_ext, d + 7 * n + 9, 3 * sizeof(double));
+    for (size_t i = 0; i < n; ++i) fi->at_limit[i] = (int)d[7 * n + 12 + i];
+    fi->limit_events = (int)d[8 * n + 12];
     fi->outputs_valid = 0;
     fi->last_successful_time = fi->time;
     if (fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION) {

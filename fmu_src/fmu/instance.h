@@ -53,7 +53,8 @@ typedef struct {
     var_group group;
     double *real;            /* storage: exactly one of real / integer is set */
     int *integer;
-    double min, max;         /* bounds checked on set (NaN/Inf always refused) */
+    double min, max;         /* bounds checked on set (NaN always refused) */
+    int infinite_ok;         /* +-inf accepted (a stop or effort limit that is not there); else refused */
 } fmu_var;
 
 typedef void (*fmu_logger)(void *env, int status, const char *category, const char *message);
@@ -83,6 +84,9 @@ typedef struct fmu_instance {
     double *dtau, df_ext[3], dn_ext[3];                /* their first derivatives for the next step (FMI 2) */
     double *q, *qd, *qdd, *tau_f;                      /* outputs */
     int *stuck;
+    int *at_limit;                                     /* -1 on the lower stop, +1 on the upper, 0 free */
+    double *tau_limit;                                 /* the stop's reaction */
+    int limit_events;                                  /* impacts, and departures from a stop */
     double p_tool[3], quat_tool[4], kinetic_energy, potential_energy;
     int friction_events;
     int friction_model, integrator_kind;
@@ -167,7 +171,10 @@ int fmu_integrator_restart(fmu_instance *fi);
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time);
 /* qdd and tau_f at the current state and inputs, in the current friction mode. */
 /* q'' and the friction torques at time t of the current step (inputs extrapolated to t). */
-int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f);
+int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f,
+                      double *tau_limit);
+/* q0 inside [lower, upper]: 0, or -1 with the variable named in the log. */
+int fmu_check_start_in_range(fmu_instance *fi);
 int fmu_initial_modes(fmu_instance *fi);
 /* CVODE steps, RHS calls and root-function calls since initialization. */
 void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS]);

@@ -20,6 +20,14 @@
  * would stop, release and stop the joint again at the same instant. Until the
  * joint is under way (dir qd > v_start, checked at communication points), its
  * indicator is g = dir qd + v_start, v_start = 10 x the absolute tolerance.
+ *
+ * Hard stops (core/joint_limits.c) are events and modes too. A free joint with a stop has the indicator
+ * g = its distance to the stop (both stops: (upper - q)(q - lower)/(upper - lower)); at g = 0 moving outward
+ * it hits: q is set to the bound, and the impact's impulses change qd through M. A joint that rebounds slower
+ * than the integration resolves (its next bounce would rise less than 10 absolute tolerances: Zeno) comes
+ * to rest on the stop: qdd_i = 0, and its indicator is the reaction -at_limit tau_limit, which leaves the
+ * stop where it crosses 0. Modes combine: a joint is free, stuck by friction, or on a stop (no friction
+ * there: the stop takes the load).
  */
 #include "instance.h"
 #include "linalg.h"
@@ -47,9 +55,10 @@ struct fmu_integrator {
     N_Vector y;
     SUNMatrix A;
     SUNLinearSolver LS;
-    int nroots;
+    int nroots, nfric, nlim; /* roots: nfric stick-slip indicators (n or 0), then nlim stop indicators */
+    int *lim_index;      /* the joints with a stop (nlim) */
     int *rootsfound;
-    int *mode0;          /* stuck, starting at the step's start (2 n), for undoing a failed step */
+    int *mode0;          /* stuck, starting, at_limit at the step's start (3 n), for undoing a failed step */
     double *state0;      /* q, qd, dir at the step's start (3 n) */
     int restart;
     double t;            /* CVODE's current time */
@@ -58,6 +67,7 @@ struct fmu_integrator {
     double *rhs_tau_f;
     double rhs_t;
     int rhs_valid;
+    int limit_events0;   /* fi->limit_events at the step's start */
     long reused;         /* root-function calls served by rhs_tau_f (FMU_STAT_ROOTS_REUSED) */
     double *u_end;       /* the inputs (tau, f_ext, n_ext) at the last step's end, as that step saw them (n + 6) */
     long jumps;          /* communication points where the inputs jumped (FMU_STAT_INPUT_JUMPS) */
@@ -117,7 +127,8 @@ static int any_ext(const fmu_instance *fi)
  * the joint torques, into w (6) the tool wrench [f_ext; n_ext]. */
 static void input_values(const fmu_instance *fi, double dt, double *tau, double *w)
 {
-    for (int i = 0; i < fi->n; ++i) tau[i] = fi->tau[i] + fi->dtau[i] * dt;
+    for (int i = 0; i < fi->n; ++i) /* the actuator's effort, clipped to its limit */
+        tau[i] = manip_clip_effort(&fi->model->joint[i], fi->tau[i] + fi->dtau[i] * dt);
     for (int r = 0; r < 3; ++r) {
         w[r] = fi->f_ext[r] + fi->df_ext[r] * dt;
         w[3 + r] = fi->n_ext[r] + fi->dn_ext[r] * dt;
@@ -145,13 +156,26 @@ static int applied_torque(fmu_instance *fi, double t, const double *q, double *o
     return any_ext(fi) ? add_wrench_torque(fi, q, w, out) : 0;
 }
 
-int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f)
+static int count_locked(const fmu_instance *fi)
+{
+    int k = 0;
+    for (int i = 0; i < fi->n; ++i) k += fi->stuck[i] || fi->at_limit[i];
+    return k;
+}
+
+int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f,
+                      double *tau_limit)
 {
     const int n = fi->n;
     manip_model *m = fi->model;
     double *tau = fi->scratch; /* n */
     double *tnet = fi->scratch + n;
     if (applied_torque(fi, t, q, tau)) return -1;
+    if (tau_limit)
+        for (int i = 0; i < n; ++i) tau_limit[i] = 0.0;
+    if (count_locked(fi)) /* stuck joints or joints on a stop: ABA with them locked */
+        return manip_constrained_solve(m, q, qd, tau, fi->friction_model, fi->stuck, fi->at_limit, fi->dir, qdd, tau_f,
+                                       tau_limit);
     switch (fi->friction_model) {
     case FMU_FRICTION_NONE:
         for (int i = 0; i < n; ++i) tau_f[i] = 0.0;
@@ -163,9 +187,6 @@ int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double 
         }
         return manip_aba(m, q, qd, tnet, qdd);
     default: {
-        int nstuck = 0;
-        for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
-        if (nstuck) return manip_stick_slip_solve(m, q, qd, tau, fi->stuck, fi->dir, qdd, tau_f);
         for (int i = 0; i < n; ++i) { /* all sliding: the O(n) ABA, Coulomb sign from the mode */
             tau_f[i] = manip_friction_mode(&m->joint[i].friction, qd[i], fi->dir[i]);
             tnet[i] = tau[i] - tau_f[i];
@@ -184,7 +205,7 @@ static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
     double *tau_f = fi->scratch + 2 * n;
     struct fmu_integrator *cv = fi->cv;
     cv->rhs_valid = 0;
-    if (fmu_accelerations(fi, t, x, x + n, dx + n, tau_f)) return 1; /* recoverable: CVODE retries smaller */
+    if (fmu_accelerations(fi, t, x, x + n, dx + n, tau_f, NULL)) return 1; /* recoverable: CVODE retries smaller */
     memcpy(dx, x + n, (size_t)n * sizeof(double));
     if (cv->rhs_tau_f) {
         memcpy(cv->rhs_tau_f, tau_f, (size_t)n * sizeof(double));
@@ -211,6 +232,7 @@ static int reuse_rhs_friction(const fmu_instance *fi, double t)
     const struct fmu_integrator *cv = fi->cv;
     if (!cv->rhs_valid || cv->rhs_t != t) return 0;
     for (int i = 0; i < fi->n; ++i) {
+        if (fi->at_limit[i]) return 0; /* its indicator is the stop's reaction: computed */
         if (!fi->stuck[i]) continue;
         const double limit = fi->model->joint[i].friction.static_;
         if (!(limit - fabs(cv->rhs_tau_f[i]) > FMU_REUSE_MARGIN * limit)) return 0;
@@ -221,25 +243,51 @@ static int reuse_rhs_friction(const fmu_instance *fi, double t)
 /* The velocity below which a joint released from rest counts as not yet under way. */
 static double start_velocity(const fmu_instance *fi) { return 10.0 * fi->tolerance * FMU_ATOL_SCALE; }
 
+/* The distance from a stop below which a joint that left it from rest counts as not yet off it. */
+static double start_distance(const fmu_instance *fi) { return 10.0 * fi->tolerance * FMU_ATOL_SCALE; }
+
+/* The stop indicator of a free joint: its distance to the stop (to the nearer one, scaled, for two). */
+static double stop_distance(const manip_joint *J, double q)
+{
+    const int lo = isfinite(J->lower), hi = isfinite(J->upper);
+    if (lo && hi) return J->upper > J->lower ? (J->upper - q) * (q - J->lower) / (J->upper - J->lower) : 0.0;
+    return hi ? J->upper - q : q - J->lower;
+}
+
 static int roots(sunrealtype t, N_Vector y, sunrealtype *g, void *user)
 {
     fmu_instance *fi = user;
+    struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
     const double *x = N_VGetArrayPointer(y);
     double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
-    int nstuck = 0;
-    for (int i = 0; i < n; ++i) nstuck += fi->stuck[i];
-    if (nstuck && reuse_rhs_friction(fi, t)) {
-        memcpy(tau_f, fi->cv->rhs_tau_f, (size_t)n * sizeof(double));
-        ++fi->cv->reused;
+    double *tau_limit = fi->scratch + 5 * n; /* [4n, 5n) is the constrained solve's; J is not needed here */
+    int nlocked = count_locked(fi), on_stop = 0;
+    for (int i = 0; i < n; ++i) on_stop |= fi->at_limit[i] != 0;
+    if (cv->nfric && nlocked && !on_stop && reuse_rhs_friction(fi, t)) {
+        memcpy(tau_f, cv->rhs_tau_f, (size_t)n * sizeof(double));
+        ++cv->reused;
     }
-    else if (nstuck && (applied_torque(fi, t, x, tau) ||
-                        manip_stick_slip_solve(fi->model, x, x + n, tau, fi->stuck, fi->dir, qdd, tau_f)))
+    else if (nlocked && (applied_torque(fi, t, x, tau) ||
+                         manip_constrained_solve(fi->model, x, x + n, tau, fi->friction_model, fi->stuck, fi->at_limit,
+                                                 fi->dir, qdd, tau_f, tau_limit)))
         return -1;
-    manip_stick_slip_indicators(fi->model, fi->stuck, fi->dir, x + n, tau_f, g);
-    const double v_start = start_velocity(fi);
-    for (int i = 0; i < n; ++i)
-        if (fi->starting[i] && !fi->stuck[i]) g[i] += v_start;
+    if (cv->nfric) {
+        manip_stick_slip_indicators(fi->model, fi->stuck, fi->dir, x + n, tau_f, g);
+        const double v_start = start_velocity(fi);
+        for (int i = 0; i < n; ++i) {
+            if (fi->starting[i] && !fi->stuck[i]) g[i] += v_start;
+            if (fi->at_limit[i]) g[i] = 1.0; /* on a stop: no friction mode to leave */
+        }
+    }
+    const double q_start = start_distance(fi);
+    for (int k = 0; k < cv->nlim; ++k) {
+        const int i = cv->lim_index[k];
+        /* a joint that left its stop from rest (starting) creeps off it at first: its indicator has an offset, as
+         * the stick-slip one of a joint released from rest */
+        g[cv->nfric + k] = fi->at_limit[i] ? -fi->at_limit[i] * tau_limit[i]
+                                           : stop_distance(&fi->model->joint[i], x[i]) + (fi->starting[i] ? q_start : 0.0);
+    }
     return 0;
 }
 
@@ -269,6 +317,7 @@ void fmu_integrator_free(fmu_instance *fi)
     if (cv->y) N_VDestroy(cv->y);
     if (cv->ctx) SUNContext_Free(&cv->ctx);
     free(cv->rootsfound);
+    free(cv->lim_index);
     free(cv->mode0);
     free(cv->state0);
     free(cv->rhs_tau_f);
@@ -340,10 +389,16 @@ int fmu_integrator_create(fmu_instance *fi)
     cv->L_resp = calloc((size_t)n * n, sizeof(double));
     cv->q_resp = calloc((size_t)n, sizeof(double));
     if (!cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp) return fail(fi, "allocation", -1);
-    cv->nroots = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
+    cv->nfric = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
+    cv->lim_index = calloc((size_t)n, sizeof(int));
+    if (!cv->lim_index) return fail(fi, "allocation", -1);
+    cv->nlim = 0;
+    for (int i = 0; i < n; ++i)
+        if (isfinite(fi->model->joint[i].lower) || isfinite(fi->model->joint[i].upper)) cv->lim_index[cv->nlim++] = i;
+    cv->nroots = cv->nfric + cv->nlim;
     if (cv->nroots) {
-        cv->rootsfound = calloc((size_t)n, sizeof(int));
-        cv->mode0 = calloc(2 * (size_t)n, sizeof(int));
+        cv->rootsfound = calloc((size_t)cv->nroots, sizeof(int));
+        cv->mode0 = calloc(3 * (size_t)n, sizeof(int));
         cv->state0 = calloc(3 * (size_t)n, sizeof(double));
         cv->rhs_tau_f = calloc((size_t)n, sizeof(double));
         if (!cv->rootsfound || !cv->mode0 || !cv->state0 || !cv->rhs_tau_f) return fail(fi, "allocation", -1);
@@ -361,36 +416,196 @@ int fmu_integrator_restart(fmu_instance *fi)
     return 0;
 }
 
-/* Consistent stick-slip mode at rest (initialization and after events). Joints at
- * rest that cannot hold slide on from rest: they are `starting`. */
-static int select_modes(fmu_instance *fi, double t, int *released)
+/* The stop joint i touches at q: +1 its upper bound, -1 its lower bound, 0 neither; where lower = upper,
+ * the one that `toward` points at. */
+static int touching(const manip_joint *J, double q, double toward)
+{
+    if (q >= J->upper && q <= J->lower) return toward < 0.0 ? -1 : 1;
+    return q >= J->upper ? 1 : (q <= J->lower ? -1 : 0);
+}
+
+static const char *side_name(int side) { return side > 0 ? "upper" : "lower"; }
+
+/* A consistent mode at the current (q, qd): at initialization, after events, and where the inputs jump.
+ * Moving joints are free. A free joint at rest on a bound that it accelerates into comes to rest on the
+ * stop. Of the rest, the most violated condition is fixed first, one at a time: a stuck joint whose friction
+ * exceeds its static limit slips (onto the stop if it slips into one), and a joint on a stop whose reaction
+ * would pull it onto the stop leaves it (to be held by friction if it can). Writes the number of joints
+ * that slipped into *released and whether any mode changed into *changed (either may be NULL). Joints that
+ * left their stop at this event (left_stop, may be NULL) or slip off it are not put back on it: their
+ * acceleration off the stop is what the root found, and the rounding of qdd at the root is not. */
+static int select_modes(fmu_instance *fi, double t, const int *left_stop, int *released, int *changed)
 {
     const int n = fi->n;
+    manip_model *m = fi->model;
     double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
-    int was_stuck[MANIP_MAX_DOF];
+    double *tau_limit = fi->scratch + 5 * n;
+    const int stick = fi->friction_model == FMU_FRICTION_STICK_SLIP;
+    int was_stuck[MANIP_MAX_DOF], slipped[MANIP_MAX_DOF], left[MANIP_MAX_DOF], count = 0, change = 0, settled = 0;
     memcpy(was_stuck, fi->stuck, (size_t)n * sizeof(int));
+    memset(slipped, 0, (size_t)n * sizeof(int));
+    for (int i = 0; i < n; ++i) left[i] = left_stop && left_stop[i];
     if (applied_torque(fi, t, fi->q, tau)) return -1;
-    if (manip_stick_slip_modes(fi->model, fi->q, fi->qd, tau, fi->stuck, fi->dir, qdd, tau_f, released)) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "stick-slip mode selection failed: %s", manip_error(fi->model));
+    for (int i = 0; i < n; ++i) {
+        if (fi->qd[i] != 0.0) {
+            change |= fi->stuck[i] || fi->at_limit[i];
+            fi->stuck[i] = 0;
+            fi->at_limit[i] = 0;
+            fi->dir[i] = fi->qd[i] > 0.0 ? 1.0 : -1.0;
+        } else if (!stick) {
+            fi->stuck[i] = 0;
+        }
+    }
+    for (int iter = 0; iter < 4 * n + 4; ++iter) {
+        if (manip_constrained_solve(m, fi->q, fi->qd, tau, fi->friction_model, fi->stuck, fi->at_limit, fi->dir, qdd,
+                                    tau_f, tau_limit)) {
+            fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "mode selection failed: %s", manip_error(m));
+            return -1;
+        }
+        int landed = 0;
+        for (int i = 0; i < n; ++i) {
+            if (fi->stuck[i] || fi->at_limit[i] || fi->qd[i] != 0.0 || left[i] || slipped[i]) continue;
+            const int side = touching(&m->joint[i], fi->q[i], qdd[i]);
+            if (side && side * qdd[i] > 0.0) {
+                fi->at_limit[i] = side;
+                landed = change = 1;
+                fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: joint %d rests on its %s stop", t, i + 1, side_name(side));
+            }
+        }
+        if (landed) continue;
+        int worst = -1;
+        double excess = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const double e = fi->stuck[i] ? fabs(tau_f[i]) - m->joint[i].friction.static_
+                                          : (fi->at_limit[i] ? fi->at_limit[i] * tau_limit[i] : 0.0);
+            if (e > excess) { excess = e; worst = i; }
+        }
+        if (worst < 0) { settled = 1; break; }
+        change = 1;
+        if (fi->stuck[worst]) {
+            const double d = tau_f[worst] > 0.0 ? 1.0 : -1.0;
+            const int side = touching(&m->joint[worst], fi->q[worst], d);
+            fi->stuck[worst] = 0;
+            if (side == (int)d) {
+                fi->at_limit[worst] = side; /* slips into its stop: rests on it */
+            } else {
+                fi->dir[worst] = d;
+                slipped[worst] = 1;
+                ++count;
+            }
+        } else {
+            fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.12g: joint %d leaves its %s stop (tau_limit = %g)", t, worst + 1,
+                    side_name(fi->at_limit[worst]), tau_limit[worst]);
+            fi->dir[worst] = -fi->at_limit[worst]; /* off the stop */
+            left[worst] = 1;
+            fi->at_limit[worst] = 0;
+            ++fi->limit_events;
+            if (stick) fi->stuck[worst] = 1; /* candidate: kept if friction holds it */
+        }
+    }
+    if (!settled) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "t = %.9g: no consistent friction and stop mode in %d solves", t,
+                4 * n + 4);
         return -1;
     }
     for (int i = 0; i < n; ++i)
-        if (fi->stuck[i]) fi->starting[i] = 0;
-        else if (was_stuck[i] && fi->qd[i] == 0.0) fi->starting[i] = 1;
+        if (fi->stuck[i] || fi->at_limit[i]) fi->starting[i] = 0;
+        else if ((was_stuck[i] || slipped[i] || left[i]) && fi->qd[i] == 0.0) fi->starting[i] = 1;
+    if (released) *released = count;
+    if (changed) *changed = change;
+    return 0;
+}
+
+/* The velocity below which a joint rebounding from a stop comes to rest on it (see impact). */
+static double rest_velocity(const fmu_instance *fi) { return start_velocity(fi); }
+
+/* The impact of the joints in hit[] (-1/+1: moving into that stop) on their stops: qd jumps by M^-1 p
+ * (core: manip_limit_impact) with every joint in contact, resting ones included. A joint that rebounds
+ * slower than the integration resolves comes to rest (Zeno): below rest_velocity, or where the bounce it
+ * starts would rise less than the integration resolves of q there against the acceleration that pushes it
+ * back, qd^2 < 2 a h_min with h_min = 10 (rtol |q| + atol). Joints the impulses set moving leave their friction mode. */
+static int impact(fmu_instance *fi, double t, const int *hit)
+{
+    const int n = fi->n;
+    manip_model *m = fi->model;
+    int contact[MANIP_MAX_DOF] = {0}, rest[MANIP_MAX_DOF] = {0};
+    double e[MANIP_MAX_DOF] = {0}, qd_minus[MANIP_MAX_DOF];
+    double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
+    memcpy(qd_minus, fi->qd, (size_t)n * sizeof(double));
+    for (int i = 0; i < n; ++i) {
+        /* on a bound: hitting it, resting on it, or moving off it (the others' impulses may push it back on) */
+        contact[i] = fi->at_limit[i] ? fi->at_limit[i] : (hit[i] ? hit[i] : touching(&m->joint[i], fi->q[i], fi->qd[i]));
+        e[i] = hit[i] ? m->joint[i].restitution : 0.0;
+        if (e[i] * fabs(qd_minus[i]) < rest_velocity(fi)) e[i] = 0.0;
+    }
+    const double atol = fi->tolerance * FMU_ATOL_SCALE;
+    for (int pass = 0; pass < 2; ++pass) {
+        if (manip_limit_impact(m, fi->q, qd_minus, contact, e, fi->qd, NULL)) return -1;
+        /* in contact and not moving away (to within the solve's rounding): at rest on the stop */
+        for (int i = 0; i < n; ++i) rest[i] = contact[i] && contact[i] * fi->qd[i] >= 0.0 ? contact[i] : 0;
+        if (pass) break;
+        /* the acceleration back onto the stop of each rebounding joint, the resting ones held */
+        if (applied_torque(fi, t, fi->q, tau) ||
+            manip_constrained_solve(m, fi->q, fi->qd, tau, fi->friction_model, NULL, rest, fi->dir, qdd, tau_f, NULL))
+            return -1;
+        int zeno = 0;
+        for (int i = 0; i < n; ++i) {
+            if (!hit[i] || e[i] == 0.0) continue;
+            /* what the integration resolves of q near the stop: 10 (rtol |q| + atol) */
+            const double a = hit[i] * qdd[i], height = 10.0 * (fi->tolerance * fabs(fi->q[i]) + atol);
+            if (a > 0.0 && fi->qd[i] * fi->qd[i] < 2.0 * a * height) { e[i] = 0.0; zeno = 1; }
+        }
+        if (!zeno) break;
+    }
+    for (int i = 0; i < n; ++i) {
+        if (contact[i]) {
+            if (fi->at_limit[i] && !rest[i]) {
+                ++fi->limit_events; /* an impulse set a resting joint moving off its stop */
+                fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.12g: joint %d leaves its %s stop at the impact", t, i + 1,
+                        side_name(fi->at_limit[i]));
+            }
+            fi->at_limit[i] = rest[i];
+            if (rest[i]) { fi->qd[i] = 0.0; fi->stuck[i] = 0; fi->starting[i] = 0; }
+        }
+        if (hit[i]) {
+            ++fi->limit_events;
+            fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.12g: joint %d hits its %s stop at qd = %.12g: %s %.12g", t, i + 1,
+                    side_name(hit[i]), qd_minus[i], rest[i] ? "rests on it, e =" : "rebounds at",
+                    rest[i] ? e[i] : fi->qd[i]);
+        }
+        if (fi->at_limit[i] || fi->qd[i] == qd_minus[i]) continue;
+        /* the impulses changed this joint's velocity: a stuck joint slips (friction has no impulse), a sliding
+         * one follows its new direction, one brought to rest may stick */
+        const double d = fi->qd[i] > 0.0 ? 1.0 : -1.0;
+        if (fi->qd[i] == 0.0) {
+            fi->stuck[i] = fi->friction_model == FMU_FRICTION_STICK_SLIP;
+        } else {
+            if (fi->stuck[i]) ++fi->friction_events;
+            fi->stuck[i] = 0;
+            fi->starting[i] = 0;
+            fi->dir[i] = d;
+        }
+    }
     return 0;
 }
 
 int fmu_initial_modes(fmu_instance *fi)
 {
-    if (fi->friction_model != FMU_FRICTION_STICK_SLIP) {
-        memset(fi->stuck, 0, (size_t)fi->n * sizeof(int));
-        return 0;
+    const int n = fi->n;
+    int hit[MANIP_MAX_DOF], hits = 0;
+    for (int i = 0; i < n; ++i) {
+        fi->at_limit[i] = 0;
+        fi->stuck[i] = fi->friction_model == FMU_FRICTION_STICK_SLIP && fi->qd[i] == 0.0;
+        const int side = touching(&fi->model->joint[i], fi->q[i], fi->qd[i]);
+        hit[i] = side * fi->qd[i] > 0.0 ? side : 0; /* starts on a bound moving outward: an impact at the start */
+        hits += hit[i] != 0;
     }
-    for (int i = 0; i < fi->n; ++i) fi->stuck[i] = fi->qd[i] == 0.0;
-    return select_modes(fi, fi->time, NULL);
+    if (hits && impact(fi, fi->time, hit)) return -1;
+    return select_modes(fi, fi->time, NULL, NULL, NULL);
 }
 
-/* A root: a sliding joint stopped, or a stuck joint reached its static limit. */
+/* A root: a sliding joint stopped, a stuck joint reached its static limit, a free joint reached a stop, or
+ * a joint on a stop has a reaction that crossed 0. */
 static int handle_roots(fmu_instance *fi, double t)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -401,11 +616,14 @@ static int handle_roots(fmu_instance *fi, double t)
     CVodeGetRootInfo(cv->mem, cv->rootsfound);
     double *tau = fi->scratch, *tau_f = fi->scratch + 2 * n, *qdd = fi->scratch + 3 * n;
     if (applied_torque(fi, t, fi->q, tau) ||
-        manip_stick_slip_solve(fi->model, fi->q, fi->qd, tau, fi->stuck, fi->dir, qdd, tau_f))
+        manip_constrained_solve(fi->model, fi->q, fi->qd, tau, fi->friction_model, fi->stuck, fi->at_limit, fi->dir,
+                                qdd, tau_f, NULL))
         return -1;
-    int stopped = 0;
-    for (int i = 0; i < n; ++i) {
-        if (!cv->rootsfound[i]) continue;
+    int stopped = 0, hit[MANIP_MAX_DOF], left[MANIP_MAX_DOF], hits = 0;
+    memset(hit, 0, (size_t)n * sizeof(int));
+    memset(left, 0, (size_t)n * sizeof(int));
+    for (int i = 0; i < cv->nfric; ++i) {
+        if (!cv->rootsfound[i] || fi->at_limit[i]) continue;
         ++fi->friction_events;
         if (fi->stuck[i]) {
             fi->stuck[i] = 0;
@@ -420,32 +638,59 @@ static int handle_roots(fmu_instance *fi, double t)
             fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: joint %d stops (qd crossed 0)", t, i + 1);
         }
     }
+    for (int k = 0; k < cv->nlim; ++k) {
+        if (!cv->rootsfound[cv->nfric + k]) continue;
+        const int i = cv->lim_index[k];
+        const manip_joint *J = &fi->model->joint[i];
+        if (fi->at_limit[i]) { /* the reaction crossed 0: the joint leaves its stop from rest */
+            fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.12g: joint %d leaves its %s stop", t, i + 1,
+                    side_name(fi->at_limit[i]));
+            fi->dir[i] = -fi->at_limit[i]; /* off the stop: its indicator starts with an offset (see roots) */
+            fi->at_limit[i] = 0;
+            left[i] = 1;
+            ++fi->limit_events;
+            if (fi->friction_model == FMU_FRICTION_STICK_SLIP) fi->stuck[i] = 1; /* candidate */
+            continue;
+        }
+        const int side = fabs(fi->q[i] - J->upper) <= fabs(fi->q[i] - J->lower) ? 1 : -1;
+        fi->q[i] = side > 0 ? J->upper : J->lower; /* exactly on the bound (the root is found to within ttol) */
+    }
+    /* every free joint on a bound moving outward hits (its indicator starts at 0: CVODE would not see it go on) */
+    for (int i = 0; i < n; ++i) {
+        if (fi->at_limit[i]) continue;
+        const int side = touching(&fi->model->joint[i], fi->q[i], fi->qd[i]);
+        if (side * fi->qd[i] > 0.0) { hit[i] = side; ++hits; }
+    }
+    if (hits && impact(fi, t, hit)) return -1;
     int released = 0;
-    if (select_modes(fi, t, &released)) return -1;
+    if (select_modes(fi, t, left, &released, NULL)) return -1;
     if (stopped && released)
         fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: %d joint(s) at rest cannot hold and slide on", t, released);
+    memcpy(x, fi->q, (size_t)n * sizeof(double));
     memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
     return 0;
 }
 
-/* Inputs change at communication points: a stuck joint whose reaction now exceeds
- * its static limit breaks away here (the indicator jumped, CVODE sees no crossing). */
+/* Inputs change at communication points: a stuck joint whose reaction now exceeds its static limit breaks
+ * away here, a joint on a stop leaves it, a joint at rest on a bound is pushed onto its stop (the indicator
+ * jumped, CVODE sees no crossing). */
 static int check_modes_at_step_start(fmu_instance *fi)
 {
-    int nstuck = 0;
-    for (int i = 0; i < fi->n; ++i) nstuck += fi->stuck[i];
-    if (!nstuck) return 0;
-    int released = 0;
-    if (select_modes(fi, fi->time, &released)) return -1;
+    int check = count_locked(fi);
+    for (int i = 0; i < fi->n && !check; ++i)
+        check = fi->qd[i] == 0.0 && touching(&fi->model->joint[i], fi->q[i], 0.0);
+    if (!check) return 0;
+    int released = 0, changed = 0;
+    if (select_modes(fi, fi->time, NULL, &released, &changed)) return -1;
     if (released) {
         fi->friction_events += released;
         fmu_log(fi, FMU_OK, LOG_EVENTS, "t = %.9g: %d stuck joint(s) slip as the inputs change", fi->time, released);
-        fi->cv->restart = 1;
     }
+    if (changed) fi->cv->restart = 1;
     return 0;
 }
 
-/* Friction events change q, qd and the mode during a step: keep the step's start to undo it. */
+/* Events change q, qd and the mode during a step: keep the step's start to undo it. */
 static void save_step_start(fmu_instance *fi)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -455,10 +700,11 @@ static void save_step_start(fmu_instance *fi)
     memcpy(cv->state0 + 2 * n, fi->dir, n * sizeof(double));
     memcpy(cv->mode0, fi->stuck, n * sizeof(int));
     memcpy(cv->mode0 + n, fi->starting, n * sizeof(int));
+    memcpy(cv->mode0 + 2 * n, fi->at_limit, n * sizeof(int));
+    cv->limit_events0 = fi->limit_events;
 }
 
-/* Back to the step's start (q, qd and, with stick-slip, the mode and the event count); CVODE
- * restarts there. */
+/* Back to the step's start (q, qd and, with events, the mode and the event counts); CVODE restarts there. */
 static void undo_step(fmu_instance *fi, int events0)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -470,7 +716,9 @@ static void undo_step(fmu_instance *fi, int events0)
     memcpy(fi->dir, cv->state0 + 2 * n, n * sizeof(double));
     memcpy(fi->stuck, cv->mode0, n * sizeof(int));
     memcpy(fi->starting, cv->mode0 + n, n * sizeof(int));
+    memcpy(fi->at_limit, cv->mode0 + 2 * n, n * sizeof(int));
     fi->friction_events = events0;
+    fi->limit_events = cv->limit_events0;
 }
 
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
@@ -487,19 +735,20 @@ static int torque_response(fmu_instance *fi, const double *q, const double *dtau
     const int n = fi->n;
     int fresh = cv->resp_valid;
     for (int i = 0; i < n && fresh; ++i)
-        if (fi->stuck[i] != cv->stuck_resp[i] || fabs(q[i] - cv->q_resp[i]) > FMU_RESPONSE_DQ) fresh = 0;
+        if ((fi->stuck[i] || fi->at_limit[i]) != cv->stuck_resp[i] || fabs(q[i] - cv->q_resp[i]) > FMU_RESPONSE_DQ)
+            fresh = 0;
     if (!fresh) {
         cv->resp_valid = 0;
         if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
         int nf = 0;
         for (int i = 0; i < n; ++i)
-            if (!fi->stuck[i]) cv->free_index[nf++] = i;
+            if (!fi->stuck[i] && !fi->at_limit[i]) cv->free_index[nf++] = i;
         for (int a = 0; a < nf; ++a)
             for (int b = 0; b < nf; ++b) cv->L_resp[a * nf + b] = cv->M[cv->free_index[a] * n + cv->free_index[b]];
         if (chol_factor(cv->L_resp, nf, nf)) return -1;
         cv->nfree = nf;
         memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
-        memcpy(cv->stuck_resp, fi->stuck, (size_t)n * sizeof(int));
+        for (int i = 0; i < n; ++i) cv->stuck_resp[i] = fi->stuck[i] || fi->at_limit[i];
         cv->resp_valid = 1;
     }
     double b[MANIP_MAX_DOF];
@@ -609,14 +858,14 @@ retry:
         cv->t = tret;
         if (flag == CV_ROOT_RETURN) {
             if (++events > FMU_MAX_EVENTS_PER_STEP) {
-                fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "more than %d friction events in one step at t = %.9g",
+                fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "more than %d friction and stop events in one step at t = %.9g",
                         FMU_MAX_EVENTS_PER_STEP, (double)tret);
                 undo_step(fi, events0);
                 if (last_time) *last_time = fi->time;
                 return FMU_DISCARD;
             }
             if (handle_roots(fi, tret)) {
-                fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "friction event handling failed at t = %.9g: %s",
+                fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "event handling failed at t = %.9g: %s",
                         (double)tret, manip_error(fi->model));
                 return FMU_ERROR;
             }
@@ -627,8 +876,12 @@ retry:
     memcpy(fi->qd, x + n, (size_t)n * sizeof(double));
     /* stuck joints are exactly at rest: their state derivative is exactly zero */
     const double v_start = start_velocity(fi);
-    for (int i = 0; i < n; ++i) /* under way: the indicator drops its offset, keeping its sign */
-        if (fi->starting[i] && fi->dir[i] * fi->qd[i] > v_start) fi->starting[i] = 0;
+    const double q_start = start_distance(fi);
+    for (int i = 0; i < n; ++i) /* under way, and off any stop: the indicators drop their offsets, keeping their signs */
+        if (fi->starting[i] && fi->dir[i] * fi->qd[i] > v_start &&
+            (!(isfinite(fi->model->joint[i].lower) || isfinite(fi->model->joint[i].upper)) ||
+             stop_distance(&fi->model->joint[i], fi->q[i]) > q_start))
+            fi->starting[i] = 0;
     input_values(fi, t_end - fi->time, cv->u_end, cv->u_end + n); /* for input_jump */
     fi->time = t_end;
     cv->t = t_end;

@@ -21,7 +21,8 @@ int fmu_update_outputs(fmu_instance *fi, unsigned groups)
         }
     }
     int rc = 0;
-    if (groups & (1u << G_DYNAMICS)) rc = fmu_accelerations(fi, fi->time, fi->q, fi->qd, fi->qdd, fi->tau_f);
+    if (groups & (1u << G_DYNAMICS)) rc = fmu_accelerations(fi, fi->time, fi->q, fi->qd, fi->qdd, fi->tau_f,
+                                                                     fi->tau_limit);
     if (!rc && (groups & (1u << G_POSE))) rc = manip_tool_pose(m, fi->q, fi->p_tool, fi->quat_tool);
     if (!rc && (groups & (1u << G_ENERGY))) rc = manip_energy(m, fi->q, fi->qd, &fi->kinetic_energy,
                                                                   &fi->potential_energy);

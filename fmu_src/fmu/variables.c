@@ -196,6 +196,38 @@ int fmu_build_variables(fmu_instance *fi)
             }
         }
     }
+    /* Hard stops (joint_limits.c): after every earlier variable, whose value references they leave as they were. */
+    for (int i = 0; i < n; ++i) {
+        manip_joint *J = &m->joint[i];
+        const int p = J->type == MANIP_PRISMATIC;
+        snprintf(nm, sizeof nm, "joint[%d].lower", i + 1);
+        CHECK(x = PAR(nm, &J->lower, qu[p][0], "lower stop (-inf: none)"));
+        x->infinite_ok = 1;
+        snprintf(nm, sizeof nm, "joint[%d].upper", i + 1);
+        CHECK(x = PAR(nm, &J->upper, qu[p][0], "upper stop (+inf: none)"));
+        x->infinite_ok = 1;
+        snprintf(nm, sizeof nm, "joint[%d].restitution", i + 1);
+        CHECK(x = PAR(nm, &J->restitution, "1", "coefficient of restitution at the stops: qd+ = -e qd- (0: plastic)"));
+        x->min = 0.0;
+        x->max = 1.0;
+        snprintf(nm, sizeof nm, "joint[%d].effort_limit", i + 1);
+        CHECK(x = PAR(nm, &J->effort_limit, qu[p][3], "the actuator's tau is clipped to +-effort_limit (0 or +inf: none)"));
+        x->min = 0.0;
+        x->infinite_ok = 1;
+    }
+    for (int i = 0; i < n; ++i) {
+        const int p = m->joint[i].type == MANIP_PRISMATIC;
+        snprintf(nm, sizeof nm, "at_limit[%d]", i + 1);
+        CHECK(x = add(b, nm, VT_INT, CA_OUTPUT, VA_DISCRETE, NULL, "joint rests on a stop: -1 lower, 0 free, +1 upper"));
+        x->integer = &fi->at_limit[i];
+        snprintf(nm, sizeof nm, "tau_limit[%d]", i + 1);
+        CHECK(x = real(b, nm, &fi->tau_limit[i], CA_OUTPUT, VA_CONTINUOUS, qu[p][3],
+                       "the stop's reaction (M qdd + V + G + tau_friction = tau + tau_limit)"));
+        x->group = G_DYNAMICS;
+    }
+    CHECK(x = add(b, "limit_events", VT_INT, CA_OUTPUT, VA_DISCRETE, NULL,
+                  "number of impacts on the stops and departures from them so far"));
+    x->integer = &fi->limit_events;
     fi->nvars = b->count;
     return 0;
 oom:

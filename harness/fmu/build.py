@@ -100,13 +100,13 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
     lines.append(f"# {robot.name}: {robot.source}".replace("\n", " "))
     lines.append(f"#joint_names {json.dumps(robot.joint_names)}")  # a comment to the FMU: for `manip replay FMU`
 
-    def put(name: str, value: float) -> None:
+    def put(name: str, value: float, infinite_ok: bool = False) -> None:
         value = float(value)
-        if not math.isfinite(value):
+        if math.isnan(value) or (math.isinf(value) and not infinite_ok):
             raise BuildError(f"{robot.name}: {name} = {value} is not finite")
-        lines.append(f"{name} {value!r}")
+        lines.append(f"{name} {value!r}")  # inf: the C reader's strtod takes it
 
-    q0 = robot.q0 or (0.0,) * robot.n
+    q0 = robot.start_q
     for i in range(robot.n):
         put(f"q0[{i + 1}]", q0[i])
         put(f"qd0[{i + 1}]", 0.0)
@@ -136,6 +136,10 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
             ("armature", j.armature),
         ):
             put(f"{p}.{name}", v)
+        put(f"{p}.lower", j.lower, infinite_ok=True)
+        put(f"{p}.upper", j.upper, infinite_ok=True)
+        put(f"{p}.restitution", j.restitution)
+        put(f"{p}.effort_limit", j.effort_limit, infinite_ok=True)
         if j.frame == "urdf":
             for k in range(3):
                 put(f"{p}.xyz[{k + 1}]", j.xyz[k])
@@ -193,7 +197,7 @@ def _enumeration_types(version: int) -> list[str]:
 
 
 def _direct_feedthrough(v: Variable) -> bool:
-    return v.name.startswith(("qdd[", "tau_friction["))
+    return v.name.startswith(("qdd[", "tau_friction[", "tau_limit["))
 
 
 def _version_sources(version: int) -> dict[str, bytes]:
@@ -275,6 +279,14 @@ def model_description(
     return "\n".join(L) + "\n"
 
 
+LIMIT_DEFAULTS = {"lower": -math.inf, "upper": math.inf, "restitution": 0.0, "effort_limit": math.inf}
+
+
+def _xs_double(x: float) -> str:
+    """An xs:double's lexical form: repr, and INF / -INF for the infinities (a stop that is not there)."""
+    return repr(x) if math.isfinite(x) else ("INF" if x > 0 else "-INF")
+
+
 def _variable_xml(v: Variable, version: int) -> str:
     head = f'name={quoteattr(v.name)} valueReference="{v.vr}" description={quoteattr(v.description)}'
     caus = f'causality="{v.causality}" variability="{v.variability}"'
@@ -287,7 +299,7 @@ def _variable_xml(v: Variable, version: int) -> str:
             if v.type in ("Integer", "Enumeration")
             else ("true" if v.start else "false")
             if v.type == "Boolean"
-            else repr(v.start)
+            else _xs_double(v.start)
         )
         start = f' start="{start_val}"'
     else:
@@ -444,6 +456,7 @@ def robot_from_values(
             if frame == "urdf"
             else {k: values[f"{p}.{k}"] for k in ("a", "alpha", "d", "theta")}
         )
+        limits = {k: values.get(f"{p}.{k}", d) for k, d in LIMIT_DEFAULTS.items()}  # FMUs built before the stops
         joints.append(
             Joint(
                 type=jtype,
@@ -451,6 +464,7 @@ def robot_from_values(
                 armature=values[f"{p}.armature"],
                 friction=fr,  # type: ignore[arg-type]
                 **kin,
+                **limits,
             )
         )  # type: ignore[arg-type]
         p = f"link[{i + 1}]"

@@ -64,7 +64,7 @@ INTEGRATORS = {"bdf": 0, "adams": 1}
 # manip_fmu_statistics' counters, in the order of config.h's FMU_STAT_*
 STATISTICS = (
     "steps", "rhs", "roots", "events", "err_fails", "newton_iters", "lu_setups", "jac_evals", "rhs_jac",
-    "reinits", "roots_reused", "input_jumps",
+    "reinits", "roots_reused", "input_jumps", "limit_events",
 )  # fmt: skip
 
 
@@ -159,6 +159,7 @@ class Runner:
         self._tau_ptr, self._dtau_ptr = self._tau.ctypes.data_as(_P_REAL), self._dtau.ctypes.data_as(_P_REAL)
         self._orders = (C.c_int * n)(*([1] * n))
         self._stuck_vr = (C.c_uint * n)(*self.vrs(f"stuck[{i + 1}]" for i in range(n)))
+        self._at_limit_vr = self.vrs(f"at_limit[{i + 1}]" for i in range(n)) if f"at_limit[{n}]" in self.vr else []
         self._stuck_buf = ((C.c_int if self.version == 2 else C.c_bool) * n)()
         self._flags = [C.c_bool() for _ in range(3)]
         self._last_time = C.c_double()
@@ -274,6 +275,17 @@ class Runner:
 
     def stuck(self) -> np.ndarray:
         return np.array(self.stuck_flags(), dtype=bool)
+
+    def mode_flags(self) -> tuple[float, ...]:
+        """stuck[i] (0/1) then at_limit[i] (-1/0/+1): the modes, which change only at events."""
+        fn = self.fmu.getInteger if self.version == 2 else self.fmu.getInt32
+        at = fn(self._at_limit_vr) if self._at_limit_vr else [0] * self.n  # FMUs built before the stops
+        return (*map(float, self.stuck_flags()), *map(float, at))
+
+    def at_limit(self) -> np.ndarray:
+        """The at_limit[i] outputs: -1 on the lower stop, 0 free, +1 on the upper stop."""
+        fn = self.fmu.getInteger if self.version == 2 else self.fmu.getInt32
+        return np.array(fn(self.vrs(f"at_limit[{i + 1}]" for i in range(self.n))), dtype=int)
 
     # ---- life cycle ---------------------------------------------------------------
     def initialize(self, tolerance: float | None = None, start_time: float = 0.0, **params: float | str) -> None:

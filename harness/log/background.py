@@ -2,8 +2,8 @@
 harness.log.rows) into MCAP messages with a RunLog, on the other core.
 
 The simulation and its writer share everything by file descriptor (``Fds``):
-- the ring: a memfd that both map, holding the rows, then each slot's pickled events and stuck
-  flags, then each slot's announcement;
+- the ring: a memfd that both map, holding the rows, then each slot's pickled events and mode
+  flags (stuck, at_limit), then each slot's announcement;
 - two counting eventfds: ``sent`` (one count per message) and ``free`` (one per slot handed back);
 - a message pipe, written by the simulation;
 - a ready pipe, written by the writer: "ready" or its startup error, then "closed";
@@ -38,18 +38,19 @@ import numpy as np
 
 BLOCK = 100  # communication points per block handed to the RunLog
 SLOTS = 16  # blocks in the ring: the simulation waits only when the writer is this far behind
-PAYLOAD = 32 * 1024  # bytes per slot for its block's events and stuck flags, pickled (more: through the pipe)
+PAYLOAD = 32 * 1024  # bytes per slot for its block's events and mode flags, pickled (more: through the pipe)
 WRITER_NAP = 2e-3  # s: the writer's sleep while no message is waiting (16 blocks are ~30 ms of simulation)
 # Whether a process's writers come from a server (started by its first background log). `manip simulate`,
 # one run per process, turns it off: the server would import its modules beside that run for nothing.
 SERVER = True
 
-StuckChanges = list[tuple[int, tuple[bool, ...]]]  # (row in the block, the flags from that row on)
+ModeChanges = list[tuple[int, tuple[float, ...]]]  # (row in the block, the mode flags from that row on)
 
 
 def row_width(n: int) -> int:
-    """t, the FMU's output vector (4 n + 9), the torque (n), the stuck flags (n)."""
-    return 1 + (4 * n + 9) + 2 * n
+    """t, the FMU's output vector (4 n + 9), the torque (n), the mode flags: stuck (n) and at_limit (n), the
+    stops' reactions tau_limit (n)."""
+    return 1 + (4 * n + 9) + 4 * n
 
 
 def ring_bytes(n: int) -> int:
@@ -100,14 +101,15 @@ class Job:
     sys_path: tuple[str, ...]
 
 
-def fill_stuck(block: np.ndarray, n: int, changes: StuckChanges, flags: np.ndarray) -> np.ndarray:
-    """Write the stuck columns of ``block`` from the flags in force at its start and their changes;
-    returns the flags in force at its end."""
+def fill_modes(block: np.ndarray, n: int, changes: ModeChanges, flags: np.ndarray) -> np.ndarray:
+    """Write the mode columns (stuck, at_limit) of ``block`` from the flags in force at its start and their
+    changes; returns the flags in force at its end."""
+    lo, hi = block.shape[1] - 3 * n, block.shape[1] - n
     start = 0
     for row, new in changes:
-        block[start:row, -n:] = flags
+        block[start:row, lo:hi] = flags
         start, flags = row, np.array(new, dtype=np.float64)
-    block[start:, -n:] = flags
+    block[start:, lo:hi] = flags
     return flags
 
 
@@ -147,7 +149,7 @@ def writer_main(job: Job, fds: Fds) -> None:
         ready.send((f"{type(e).__name__}: {e}", os.getpid()))
         return
     ready.send(("", os.getpid()))
-    flags = np.zeros(job.n)
+    flags = np.zeros(2 * job.n)
     seq = blocks = 0
     try:
         while True:
@@ -162,16 +164,16 @@ def writer_main(job: Job, fds: Fds) -> None:
             else:
                 rows, size = int(shared.announced[slot, 1]), int(shared.announced[slot, 2])
                 if size == 0:
-                    events, stuck = [], []
+                    events, modes = [], []
                 else:
-                    events, stuck = pickle.loads(shared.payload[slot, :size] if size > 0 else conn.recv_bytes())
-                msg = ("block", slot, rows, events, stuck)
+                    events, modes = pickle.loads(shared.payload[slot, :size] if size > 0 else conn.recv_bytes())
+                msg = ("block", slot, rows, events, modes)
             seq += 1
             kind = msg[0]
             if kind == "block":
-                _, slot, rows, events, stuck = msg
+                _, slot, rows, events, modes = msg
                 block = ring[slot, :rows]
-                flags = fill_stuck(block, job.n, stuck, flags)
+                flags = fill_modes(block, job.n, modes, flags)
                 log.log_block(block, events)
                 blocks += 1
                 os.eventfd_write(fds.free, 1)

@@ -386,6 +386,8 @@ _VARINT = {
     FieldDescriptor.TYPE_UINT32: np.int64,
     FieldDescriptor.TYPE_UINT64: np.uint64,
     FieldDescriptor.TYPE_ENUM: np.int64,
+    FieldDescriptor.TYPE_SINT32: "zigzag",  # sint32 / sint64: zigzag varints, (v >> 1) ^ -(v & 1)
+    FieldDescriptor.TYPE_SINT64: "zigzag",
 }
 Path_ = tuple[tuple[str, int | None], ...]
 
@@ -496,7 +498,10 @@ class Layout:
                 v = np.zeros(m.shape[0], dtype=np.uint64)
                 for j in range(w):
                     v |= (m[:, off + j].astype(np.uint64) & np.uint64(0x7F)) << np.uint64(7 * j)
-                out[name] = v.astype(dtype)
+                if isinstance(dtype, str):  # zigzag
+                    out[name] = (v >> np.uint64(1)).astype(np.int64) ^ -(v & np.uint64(1)).astype(np.int64)
+                else:
+                    out[name] = v.astype(dtype)
         for name, value in self.constants.items():
             out[name] = np.full(m.shape[0], value)
         return {k: out[k] for k in self.order}

@@ -1,11 +1,12 @@
 """The simulation loop's side of a run log: communication points as rows of a ring of blocks.
 
 A row is [t_ns, the FMU's output vector (q, qd, qdd, tau_f, p_tool, quat_tool, kinetic,
-potential: 4 n + 9), the torque applied from t on (n), the stuck flags (n)]. The loop costs
-no copy per step beyond the torque's own: the FMU writes its outputs straight into the current
-row (``read_outputs``), the torque is written into the row and set on the FMU from there
-(``commit``), and the stuck flags, which change only at friction events, are recorded when they
-change (``stuck``) and filled into the rows when their block is handed over. A full block goes
+potential: 4 n + 9), the torque applied from t on (n), the mode flags (stuck n, at_limit n), the stops'
+reactions tau_limit (n)]. The loop costs no copy per step beyond the torque's own: the FMU writes its
+outputs straight into the current row (``read_outputs``, and tau_limit beside them), the torque is written
+into the row and set on the FMU from there (``commit``), and the mode flags, which change only at friction
+and stop events, are recorded when they change (``modes``) and filled into the rows when their block is
+handed over. A full block goes
 to a RunLog, in this process (``ForegroundLog``) or in a writer process through shared memory
 (``BackgroundLog``, harness.log.background). Friction events travel with their block and keep their
 place among the states.
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from . import background as log_writer
-from .background import BLOCK, SLOTS, StuckChanges, fill_stuck, row_width
+from .background import BLOCK, SLOTS, ModeChanges, fill_modes, row_width
 from .read import LogError
 from .writer import RunLog
 
@@ -41,8 +42,9 @@ class Rows:
     """The ring of rows and the cursor: the current row of the current block (slot). Subclasses say
     where a full block goes (``_hand_over``) and when a slot may be filled again (``_next_slot``)."""
 
-    def __init__(self, n: int, buffer: Any) -> None:
+    def __init__(self, n: int, buffer: Any, limits: bool = False) -> None:
         self.n, self.w = n, 4 * n + 9
+        self.limits = limits  # the run's arm has stops: their reactions are read into the rows
         self.width = row_width(n)
         self._ring = np.frombuffer(buffer, dtype=np.float64).reshape(SLOTS, BLOCK, self.width)
         self._flat = self._ring.reshape(-1)
@@ -50,17 +52,23 @@ class Rows:
         self._address = self._ring.ctypes.data
         self._slot, self._k = 0, 0
         self._events: Events = []
-        self._stuck: StuckChanges = []
+        self._modes: ModeChanges = []
 
     @staticmethod
     def buffer_size(n: int) -> int:
         return log_writer.ring_bytes(n)
 
-    def read_outputs(self, read_into: Callable[[int], None]) -> np.ndarray:
-        """The FMU's output vector read into the current row (``read_into(address)``); a view of it, valid
-        until the row's block comes round again (SLOTS blocks later)."""
+    def read_outputs(
+        self, read_into: Callable[[int], None], read_limits_into: Callable[[int], None] | None = None
+    ) -> np.ndarray:
+        """The FMU's output vector read into the current row (``read_into(address)``), and the stops'
+        reactions into their columns (``read_limits_into``, where the run has stops); a view of the outputs,
+        valid until the row's block comes round again (SLOTS blocks later)."""
         slot, k = self._slot, self._k
-        read_into(self._address + 8 * ((slot * BLOCK + k) * self.width + 1))
+        row = self._address + 8 * (slot * BLOCK + k) * self.width
+        read_into(row + 8)
+        if read_limits_into is not None:
+            read_limits_into(row + 8 * (self.width - self.n))
         return self._outputs[slot][k]
 
     def commit(self, t_ns: int, tau: Sequence[float] | np.ndarray) -> int:
@@ -75,9 +83,10 @@ class Rows:
             self._next_block()
         return self._address + 8 * j
 
-    def stuck(self, flags: Sequence[bool] | Sequence[int]) -> None:
-        """The stuck flags from the current row on (at the start, and after each step with events)."""
-        self._stuck.append((self._k, tuple(bool(x) for x in flags)))
+    def modes(self, flags: Sequence[float]) -> None:
+        """The mode flags (stuck n, then at_limit n) from the current row on (at the start, and after each
+        step with events)."""
+        self._modes.append((self._k, tuple(float(x) for x in flags)))
 
     def event(self, t_ns: int, message: str) -> None:
         """A friction event after the last committed row."""
@@ -90,13 +99,13 @@ class Rows:
 
     def _next_block(self) -> None:
         # a flag change at the uncommitted row belongs to the next block, at its row 0
-        carry = [(0, f) for row, f in self._stuck if row >= self._k]
-        self._hand_over(self._slot, self._k, self._events, [c for c in self._stuck if c[0] < self._k])
-        self._k, self._events, self._stuck = 0, [], carry
+        carry = [(0, f) for row, f in self._modes if row >= self._k]
+        self._hand_over(self._slot, self._k, self._events, [c for c in self._modes if c[0] < self._k])
+        self._k, self._events, self._modes = 0, [], carry
         self._slot = (self._slot + 1) % SLOTS
         self._next_slot()
 
-    def _hand_over(self, slot: int, rows: int, events: Events, stuck: StuckChanges) -> None:
+    def _hand_over(self, slot: int, rows: int, events: Events, modes: ModeChanges) -> None:
         raise NotImplementedError
 
     def _next_slot(self) -> None:
@@ -107,13 +116,13 @@ class ForegroundLog(Rows):
     """Rows written by a RunLog in this process, a block at a time (short runs, replay, batch runs)."""
 
     def __init__(self, log: RunLog, n: int) -> None:
-        super().__init__(n, bytearray(Rows.buffer_size(n)))
+        super().__init__(n, bytearray(Rows.buffer_size(n)), log.limits)
         self.log, self.path = log, log.path
-        self._flags = np.zeros(n)
+        self._flags = np.zeros(2 * n)
 
-    def _hand_over(self, slot: int, rows: int, events: Events, stuck: StuckChanges) -> None:
+    def _hand_over(self, slot: int, rows: int, events: Events, modes: ModeChanges) -> None:
         block = self._ring[slot, :rows]
-        self._flags = fill_stuck(block, self.n, stuck, self._flags)
+        self._flags = fill_modes(block, self.n, modes, self._flags)
         self.log.log_block(block, events)
 
     def _next_slot(self) -> None:
@@ -140,7 +149,7 @@ class BackgroundLog(Rows):
     the writer gets an announcement in the ring and one ``sent`` count, and hands the slot back once
     written. ``make`` opens the RunLog in the writer; it must pickle."""
 
-    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog]) -> None:
+    def __init__(self, path: str | Path, n: int, make: Callable[[], RunLog], limits: bool = False) -> None:
         self.path = Path(path)
         try:  # a path that cannot be written fails here, before the simulation starts
             self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -151,7 +160,7 @@ class BackgroundLog(Rows):
         ring = os.memfd_create("manip-log", os.MFD_CLOEXEC)
         os.ftruncate(ring, log_writer.Shared.nbytes(n, payload))
         self._shared = log_writer.Shared(ring, n, payload)
-        super().__init__(n, self._shared.rows)
+        super().__init__(n, self._shared.rows, limits)
         self._payload, self._announced = self._shared.payload, self._shared.announced
         self._announced[:, 0] = -1
         flags = os.EFD_SEMAPHORE | os.EFD_NONBLOCK | os.EFD_CLOEXEC
@@ -202,10 +211,10 @@ class BackgroundLog(Rows):
         self._seq += 1
         os.eventfd_write(self._sent, 1)
 
-    def _hand_over(self, slot: int, rows: int, events: Events, stuck: StuckChanges) -> None:
+    def _hand_over(self, slot: int, rows: int, events: Events, modes: ModeChanges) -> None:
         size = 0
-        if events or stuck:
-            data = pickle.dumps((events, stuck), protocol=pickle.HIGHEST_PROTOCOL)
+        if events or modes:
+            data = pickle.dumps((events, modes), protocol=pickle.HIGHEST_PROTOCOL)
             size = len(data)
             if size <= self._payload.shape[1]:
                 self._payload[slot, :size] = np.frombuffer(data, np.uint8)

@@ -24,6 +24,12 @@ decodes them from it. Equivalent .proto:
       double potential = 3;
       double total = 4;
     }
+    message JointLimits {                // the hard stops, beside /joint_states (runs whose arm has stops)
+      google.protobuf.Timestamp timestamp = 1;
+      repeated string name = 2;
+      repeated double tau_limit = 3;     // the stop's reaction, N m or N
+      repeated sint32 at_limit = 4;      // -1 on the lower stop, 0 free, +1 on the upper; last, as stuck
+    }
     message JointPower {                 // W, per joint (inverse replay)
       google.protobuf.Timestamp timestamp = 1;
       repeated string name = 2;
@@ -56,6 +62,12 @@ FIELDS: dict[str, list[tuple[str, int, int]]] = {  # message -> (field, type, la
         ("kinetic", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
         ("potential", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
         ("total", F.TYPE_DOUBLE, F.LABEL_OPTIONAL),
+    ],
+    "JointLimits": [
+        ("timestamp", F.TYPE_MESSAGE, F.LABEL_OPTIONAL),
+        ("name", F.TYPE_STRING, F.LABEL_REPEATED),
+        ("tau_limit", F.TYPE_DOUBLE, F.LABEL_REPEATED),
+        ("at_limit", F.TYPE_SINT32, F.LABEL_REPEATED),
     ],
     "JointPower": [
         ("timestamp", F.TYPE_MESSAGE, F.LABEL_OPTIONAL),
@@ -92,3 +104,4 @@ JointFriction = _CLASSES["JointFriction"]
 JointTorques = _CLASSES["JointTorques"]
 Energy = _CLASSES["Energy"]
 JointPower = _CLASSES["JointPower"]
+JointLimits = _CLASSES["JointLimits"]

@@ -1,7 +1,8 @@
 """Protobuf messages of fixed shape serialized for many rows at once with numpy.
 
 A message whose fields are doubles and timestamps (JointStates, FrameTransforms,
-PoseInFrame with fixed names; and a last packed field of bools) serializes to the same bytes up to those values, once
+PoseInFrame with fixed names; and a last packed field of bools, or of sint32 in -63..63, one byte each)
+serializes to the same bytes up to those values, once
 the timestamps' varints have a fixed width. So: serialize a prototype (made by the
 protobuf library itself) whose doubles and timestamps hold unique sentinels, find the
 sentinels' byte offsets, and write a block of rows into copies of that template.
@@ -50,10 +51,16 @@ class Template:
         self,
         build: Callable[[Callable[[int], float], Callable[[int, int], tuple[int, int]]], bytes],
         tail_bools: Sequence[int] = (),
+        tail_sints: Sequence[int] = (),
     ) -> None:
         """``tail_bools``: block columns written as the message's last bytes, one bool each (a packed
-        repeated bool as the last field, which ``build`` fills with as many flags)."""
+        repeated bool as the last field, which ``build`` fills with as many flags). ``tail_sints``: the
+        same for a packed repeated sint32 of small values (zigzag varints of one byte: -63..63), which
+        ``build`` fills with as many 1s."""
+        if len(tail_bools) and len(tail_sints):
+            raise ValueError("template: one packed tail field, of bools or of sint32")
         self._bool_cols = np.array(tail_bools, dtype=np.intp)
+        self._sint_cols = np.array(tail_sints, dtype=np.intp)
         doubles: list[tuple[float, int]] = []
         stamps: list[tuple[int, int]] = []
 
@@ -102,4 +109,7 @@ class Template:
             out[:, self._stamp_bytes] = stamps[:, self._stamp_cols, :].reshape(rows, -1)
         if len(self._bool_cols):
             out[:, out.shape[1] - len(self._bool_cols) :] = block[:, self._bool_cols] != 0
+        if len(self._sint_cols):
+            v = block[:, self._sint_cols].astype(np.int64)
+            out[:, out.shape[1] - len(self._sint_cols) :] = np.where(v >= 0, 2 * v, -2 * v - 1)  # zigzag
         return out

@@ -10,7 +10,8 @@ Channels (log time = simulation time in ns):
 | /tool_pose | foxglove.PoseInFrame | protobuf |
 | /energy | manip.Energy | protobuf |
 | /input/tau | manip.JointTorques (the input torques) | protobuf |
-| /friction_events | foxglove.Log | protobuf |
+| /joint_limits | manip.JointLimits (tau_limit, at_limit: -1 / 0 / +1), where the arm has stops | protobuf |
+| /friction_events | foxglove.Log (friction and stop events) | protobuf |
 | /robot_description | std_msgs/String (the URDF, once) | json |
 
 (manip.* in harness/schemas.py) plus the URDF as an attachment and a ``manip`` metadata
@@ -37,7 +38,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .schemas import Energy, JointFriction, JointPower, JointTorques
+from .schemas import Energy, JointFriction, JointLimits, JointPower, JointTorques
 from .templates import Template, varint5
 
 CHUNK_SIZE = 256 * 1024
@@ -75,8 +76,10 @@ class RunLog:
         urdf: str = "",
         dyn: Any = None,
         pose_every: int = 1,
+        limits: bool = False,
     ) -> None:
         self.path = Path(path)
+        self.limits = limits  # the arm has stops: /joint_limits at every point
         self.dyn = dyn  # harness.core.Dynamics: the link frames of log_block
         self.pose_every = max(1, int(pose_every))  # /tf and /tool_pose at every pose_every-th point, and the last
         self._pose_last: tuple[int, bytes, bytes] | None = None  # the last row's poses when off the grid
@@ -106,8 +109,10 @@ class RunLog:
                 encoding="protobuf",
                 data=build_file_descriptor_set(cls).SerializeToString(),
             )
-            for cls in (JointStates, FrameTransforms, PoseInFrame, Log, JointFriction, JointTorques, Energy)
-        }
+            for cls in (
+                JointStates, FrameTransforms, PoseInFrame, Log, JointFriction, JointTorques, Energy, JointLimits
+            )
+        }  # fmt: skip
         for topic, cls in (
             ("/joint_states", JointStates),
             ("/joint_friction", JointFriction),
@@ -117,6 +122,7 @@ class RunLog:
             ("/input/tau", JointTorques),
             ("/friction_events", Log),
             ("/recorded/joint_states", JointStates),
+            *((("/joint_limits", JointLimits),) if limits else ()),
         ):
             ch[topic] = foxglove.Channel(topic, schema=proto[cls], message_encoding="protobuf", context=self._ctx)
         schema = foxglove.Schema(name="std_msgs/String", encoding="jsonschema", data=JSON_SCHEMAS["std_msgs/String"])
@@ -137,10 +143,10 @@ class RunLog:
     def _templates(self) -> None:
         """Byte templates of the per-step protobuf messages (see pb_template). Block columns:
         0 t_ns | 1.. the FMU outputs q qd qdd tau_f p_tool quat_tool(w x y z) kinetic potential | tau |
-        stuck | link poses (x y z qw qx qy qz per frame, the tool last)."""
+        stuck | at_limit | tau_limit | link poses (x y z qw qx qy qz per frame, the tool last)."""
         n = len(self.names)
         w = 4 * n + 9
-        self._width = 1 + w + 2 * n
+        self._width = 1 + w + 4 * n
         P = self._width  # first pose column
 
         def joint_states(dbl, stamp):  # type: ignore[no-untyped-def]
@@ -195,12 +201,19 @@ class RunLog:
             m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
             return m.SerializeToString()
 
+        def joint_limits(dbl, stamp):  # type: ignore[no-untyped-def]
+            m = JointLimits(name=self.names, tau_limit=[dbl(1 + w + 3 * n + k) for k in range(n)], at_limit=[1] * n)
+            m.timestamp.seconds, m.timestamp.nanos = stamp(0, 1)
+            return m.SerializeToString()
+
         self._tpl = {  # in the order of the per-row messages (see log_block)
             "/joint_states": Template(joint_states),
-            "/joint_friction": Template(joint_friction, tail_bools=range(1 + w + n, P)),
+            "/joint_friction": Template(joint_friction, tail_bools=range(1 + w + n, 1 + w + 2 * n)),
             "/input/tau": Template(joint_torques),
             "/energy": Template(energy),
         }
+        if self.limits:
+            self._tpl["/joint_limits"] = Template(joint_limits, tail_sints=range(1 + w + 2 * n, 1 + w + 3 * n))
         self._pose_tpl = {"/tf": Template(transforms), "/tool_pose": Template(tool_pose)}
 
     def _json(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
@@ -221,7 +234,7 @@ class RunLog:
             stamps = varint5(np.stack([t_ns // 1_000_000_000, t_ns % 1_000_000_000], axis=1))
             total = block[:, 4 * n + 8] + block[:, 4 * n + 9]  # kinetic + potential
             ext = np.column_stack([block, total])
-            js, fr, tq, en = (_split(tpl.fill(ext, stamps)) for tpl in self._tpl.values())
+            js, fr, tq, en, *lim = (_split(tpl.fill(ext, stamps)) for tpl in self._tpl.values())
             # the pose rows: the grid of pose_every, plus the block's last row (written at close if it stays last)
             on_grid = (np.arange(self.seq, self.seq + rows) % self.pose_every) == 0
             pose_rows = np.flatnonzero(on_grid | (np.arange(rows) == rows - 1))
@@ -234,13 +247,15 @@ class RunLog:
                     pose_of_row[k] = j
             self._pose_last = None if on_grid[-1] else (int(t_ns[-1]), tf[-1], tp[-1])
             # the SDK's channel.log wraps base.log with checks we do not need: call base.log directly
-            log_js, log_fr, log_tq, log_en = (self.ch[topic].base.log for topic in self._tpl)
+            log_js, log_fr, log_tq, log_en, *log_lim = (self.ch[topic].base.log for topic in self._tpl)
             log_tf, log_tp = self.ch["/tf"].base.log, self.ch["/tool_pose"].base.log
             for k, t in enumerate(t_ns.tolist()):
                 log_js(js[k], t, None)
                 log_fr(fr[k], t, None)
                 log_tq(tq[k], t, None)
                 log_en(en[k], t, None)
+                if lim:
+                    log_lim[0](lim[0][k], t, None)
                 j = pose_of_row[k]
                 if j >= 0:
                     log_tf(tf[j], t, None)

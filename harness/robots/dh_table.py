@@ -17,6 +17,7 @@ friction = { viscous = 0.1, coulomb = 0.2, static = 0.3, stribeck_velocity = 0.0
 mass = 1.0
 com = [0, 0, 0.05]
 inertia = [0.01, 0.01, 0.005, 0, 0, 0]   # Ixx Iyy Izz Ixy Ixz Iyz about the COM
+limit = { lower = -2.9, upper = 2.9, restitution = 0.0, effort = 87.0 }   # optional: hard stops, |tau| clip
 """
 
 from __future__ import annotations
@@ -31,7 +32,8 @@ import yaml
 from .robot import MAX_JOINTS, Friction, Joint, Link, Robot
 
 FRICTION_KEYS = {"viscous", "coulomb", "static", "stribeck_velocity", "smooth_velocity"}
-JOINT_KEYS = {"type", "a", "alpha", "d", "theta", "armature", "friction", "mass", "com", "inertia", "name"}
+JOINT_KEYS = {"type", "a", "alpha", "d", "theta", "armature", "friction", "mass", "com", "inertia", "name", "limit"}
+LIMIT_KEYS = {"lower", "upper", "restitution", "effort"}
 TOP_KEYS = {"name", "convention", "gravity", "tool", "q0", "joint", "payload_mass", "payload_com", "source"}
 
 
@@ -105,11 +107,18 @@ def load_dh_table(path: str | Path) -> Robot:
         if unknown:
             raise DHTableError(f"{path}: joint {k}: friction: unknown keys {sorted(map(str, unknown))[:10]}")
         friction = Friction(**{kk: _num(v, f"{path}: joint {k}: friction.{kk}") for kk, v in fr.items()})
+        lim = _table(row.get("limit", {}), f"{path}: joint {k}: limit")
+        unknown = set(lim) - LIMIT_KEYS
+        if unknown:
+            raise DHTableError(f"{path}: joint {k}: limit: unknown keys {sorted(map(str, unknown))[:10]}")
+        limits = {key: _num(lim[src], f"{path}: joint {k}: limit.{src}") for key, src in
+                  (("lower", "lower"), ("upper", "upper"), ("restitution", "restitution"), ("effort_limit", "effort"))
+                  if src in lim}  # fmt: skip
         num = {key: _num(row.get(key, dflt), f"{path}: joint {k}: {key}") for key, dflt in
                (("a", 0.0), ("alpha", 0.0), ("d", 0.0), ("theta", 0.0), ("armature", 0.0), ("mass", 1.0))}
         joints.append(Joint(
             type=jtype, frame=conv, a=num["a"], alpha=num["alpha"], d=num["d"], theta=num["theta"],
-            armature=num["armature"], friction=friction, name=str(row.get("name", f"joint{k}"))[:64],
+            armature=num["armature"], friction=friction, name=str(row.get("name", f"joint{k}"))[:64], **limits,
         ))  # fmt: skip
         links.append(Link(
             mass=num["mass"], com=_vec(row.get("com", [0, 0, 0]), 3, f"{path}: joint {k} com"),

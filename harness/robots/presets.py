@@ -91,10 +91,12 @@ def puma560() -> Robot:
         (0.0,     0.0,    -pi / 2, 0.34, (0.0, 0.0, 0.0),          (0.3e-3, 0.4e-3, 0.3e-3),    33e-6,  71.923,   82.6e-6, 9.26e-3, -14.5e-3),
         (0.0,     0.0,    0.0,     0.09, (0.0, 0.0, 0.032),        (0.15e-3, 0.15e-3, 0.04e-3), 33e-6,  76.686,   36.7e-6, 3.96e-3, -10.5e-3),
     ]  # fmt: skip
+    qlim = [(-160, 160), (-45, 225), (-225, 45), (-110, 170), (-100, 100), (-266, 266)]  # degrees, mdl_puma560
     joints, links = [], []
     for k, (d, a, alpha, m, com, I, Jm, G, B, tcp, tcn) in enumerate(table):
+        lower, upper = (math.radians(x) for x in qlim[k])
         joints.append(Joint(
-            frame="dh", d=d, a=a, alpha=alpha, armature=Jm * G * G, name=f"joint{k + 1}",
+            frame="dh", d=d, a=a, alpha=alpha, armature=Jm * G * G, name=f"joint{k + 1}", lower=lower, upper=upper,
             friction=Friction(viscous=B * G * G, coulomb=abs(G) * (abs(tcp) + abs(tcn)) / 2,
                               static=abs(G) * max(abs(tcp), abs(tcn)), smooth_velocity=1e-2),
         ))  # fmt: skip

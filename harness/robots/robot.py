@@ -50,8 +50,12 @@ class Joint:
     armature: float = 0.0
     friction: Friction = field(default_factory=Friction)
     name: str = ""
+    # hard stops (-inf / +inf: none), restitution e in [0, 1] at them, and the actuator's effort limit
+    # (|tau| is clipped to it; 0 or +inf: none)
     lower: float = -math.inf
     upper: float = math.inf
+    restitution: float = 0.0
+    effort_limit: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -87,9 +91,19 @@ class Robot:
         bad = next(_not_finite(self), None)
         if bad:
             raise ValueError(f"{self.name}: {bad[0]} = {bad[1]!r}: must be a finite number")
+        q0 = self.start_q
         for i, j in enumerate(self.joints, start=1):
-            if not j.lower <= j.upper:  # NaN fails too
-                raise ValueError(f"{self.name}: joint {i}: lower limit {j.lower} > upper limit {j.upper}")
+            if not j.lower <= j.upper or j.lower == math.inf or j.upper == -math.inf:  # NaN fails too
+                raise ValueError(f"{self.name}: joint[{i}].lower = {j.lower} > joint[{i}].upper = {j.upper}")
+            if not 0.0 <= j.restitution <= 1.0:
+                raise ValueError(f"{self.name}: joint[{i}].restitution = {j.restitution}: must be in [0, 1]")
+            if not j.effort_limit >= 0.0:
+                raise ValueError(f"{self.name}: joint[{i}].effort_limit = {j.effort_limit}: must be >= 0")
+            if not j.lower <= q0[i - 1] <= j.upper:
+                raise ValueError(
+                    f"{self.name}: q0[{i}] = {q0[i - 1]} is outside [joint[{i}].lower, joint[{i}].upper]"
+                    f" = [{j.lower}, {j.upper}]"
+                )
 
     @property
     def n(self) -> int:
@@ -98,6 +112,25 @@ class Robot:
     @property
     def joint_names(self) -> list[str]:
         return [j.name or f"joint{i + 1}" for i, j in enumerate(self.joints)]
+
+    @property
+    def start_q(self) -> tuple[float, ...]:
+        """q0, or where none is given 0 moved into each joint's range (the nearer stop)."""
+        return self.q0 or tuple(min(max(0.0, j.lower), j.upper) for j in self.joints)
+
+    @property
+    def has_stops(self) -> bool:
+        return any(math.isfinite(j.lower) or math.isfinite(j.upper) for j in self.joints)
+
+    @property
+    def has_limits(self) -> bool:
+        return any(math.isfinite(j.lower) or math.isfinite(j.upper) or 0.0 < j.effort_limit < math.inf
+                   for j in self.joints)  # fmt: skip
+
+    def without_limits(self) -> Robot:
+        """The same arm with no stops and no effort limit (as Pinocchio's and the Robotics Toolbox's dynamics)."""
+        free = {"lower": -math.inf, "upper": math.inf, "effort_limit": math.inf}
+        return replace(self, joints=tuple(replace(j, **free) for j in self.joints))  # type: ignore[arg-type]
 
     def with_friction(self, friction: Friction | list[Friction]) -> Robot:
         fr = friction if isinstance(friction, list) else [friction] * self.n
@@ -120,7 +153,7 @@ def _not_finite(robot: Robot):  # type: ignore[no-untyped-def]
 
     items = [*scalars("", robot, ("joints", "links"))]
     for i, (j, ln) in enumerate(zip(robot.joints, robot.links, strict=True), start=1):
-        items += scalars(f"joint[{i}].", j, ("lower", "upper"))
+        items += scalars(f"joint[{i}].", j, ("lower", "upper", "effort_limit"))
         items += scalars(f"link[{i}].", ln)
     for what, v in items:
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):

@@ -332,6 +332,12 @@ def load_urdf(
                 lim = j.find("limit") if jt != "continuous" else None
                 lower = _limit(lim, "lower", -math.inf, what)
                 upper = _limit(lim, "upper", math.inf, what)
+                effort = j.find("limit")  # continuous joints have an effort limit too, and no stops
+                effort_limit = _limit(effort, "effort", math.inf, what) if effort is not None else math.inf
+                if not lower <= upper:
+                    raise URDFError(f"{what} <limit>: lower = {lower} > upper = {upper}")
+                if effort_limit < 0.0:
+                    raise URDFError(f"{what} <limit>: effort = {effort_limit} must be >= 0")
                 axis = _axis(j)
                 out_joints[k] = Joint(
                     type="prismatic" if jt == "prismatic" else "revolute",
@@ -343,6 +349,7 @@ def load_urdf(
                     name=jn,
                     lower=lower,
                     upper=upper,
+                    effort_limit=effort_limit if effort_limit > 0.0 else math.inf,  # URDF: effort="0" is unset
                 )
                 visit(_child(j), k, np.eye(4))
             elif jt == "fixed" or jn in lock:
