@@ -16,7 +16,7 @@ from scipy.special import ellipk, ellipkinc
 from harness.fmu.build import build_fmu, describe
 from harness.fmu.runner import FMUError, Runner
 from harness.robots.presets import rr
-from harness.robots.robot import Joint, Link, Robot
+from harness.robots.robot import Friction, Joint, Link, Robot
 from tests.fmu_fixtures import simulate
 from tests.lecture import rr_mvg
 
@@ -593,3 +593,23 @@ def test_build_no_limits_drops_the_stops_and_the_effort_limits(tmp_path):
     for i in range(1, 8):
         assert (start[f"joint[{i}].lower"], start[f"joint[{i}].upper"]) == (-math.inf, math.inf)
         assert start[f"joint[{i}].effort_limit"] == math.inf
+
+
+def test_the_falling_panda_stays_in_its_ranges_without_spurious_events(tmp_path):
+    """The open-loop Panda with stick-slip friction falls onto its stops under sine torques (the benchmark's
+    motion, 3 s). Every CVODE restart has its event: before the stop indicators were offset by a hair and
+    joints pushed back onto their stops came to rest, joints set moving off a bound fired a root at every
+    step (8,265 restarts for 103 events). And q stays in the published ranges at every communication point."""
+    from harness.robots.presets import panda
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05, smooth_velocity=1e-3)
+    robot = panda().with_friction(fr)
+    path = build_fmu(robot, tmp_path / "panda.fmu", 2)
+    _, out, r = simulate(path, 3.0, 1e-3, tau=lambda t, r: [3.0 * math.sin(2 * t + 0.7 * i) for i in range(7)],
+                         tolerance=1e-6, outputs=("q",))  # fmt: skip
+    s = r.statistics()
+    assert s["limit_events"] > 20 and s["events"] > 20
+    assert s["reinits"] <= 2 * (s["events"] + s["limit_events"]) + 20, s
+    lower, upper = np.array([j.lower for j in robot.joints]), np.array([j.upper for j in robot.joints])
+    assert np.all(out["q"] >= lower - 1e-9) and np.all(out["q"] <= upper + 1e-9)
+    r.close()

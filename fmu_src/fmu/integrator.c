@@ -243,6 +243,11 @@ static int reuse_rhs_friction(const fmu_instance *fi, double t)
 /* The velocity below which a joint released from rest counts as not yet under way. */
 static double start_velocity(const fmu_instance *fi) { return 10.0 * fi->tolerance * FMU_ATOL_SCALE; }
 
+/* A joint set on its bound by an event and moving off it starts with a distance of exactly 0, which CVODE takes
+ * for a root at once, again and again: the distance indicator is offset by far less than any tolerance (a
+ * joint hits when it is this far beyond its bound, and is set back on it). */
+#define STOP_MARGIN 1e-12
+
 /* The distance from a stop below which a joint that left it from rest counts as not yet off it. */
 static double start_distance(const fmu_instance *fi) { return 10.0 * fi->tolerance * FMU_ATOL_SCALE; }
 
@@ -283,10 +288,14 @@ static int roots(sunrealtype t, N_Vector y, sunrealtype *g, void *user)
     const double q_start = start_distance(fi);
     for (int k = 0; k < cv->nlim; ++k) {
         const int i = cv->lim_index[k];
-        /* a joint that left its stop from rest (starting) creeps off it at first: its indicator has an offset, as
-         * the stick-slip one of a joint released from rest */
+        /* A joint that left its stop from rest (starting) creeps off it at first: its indicator has an offset, as
+         * the stick-slip one of a joint released from rest. A stuck joint does not move until it slips (an event
+         * of its own): its distance is constant, and 0 where friction holds it on a bound, which CVODE would
+         * report as a root at every step; it has none. */
         g[cv->nfric + k] = fi->at_limit[i] ? -fi->at_limit[i] * tau_limit[i]
-                                           : stop_distance(&fi->model->joint[i], x[i]) + (fi->starting[i] ? q_start : 0.0);
+                           : fi->stuck[i]  ? 1.0
+                                           : stop_distance(&fi->model->joint[i], x[i]) + (fi->starting[i] ? q_start : 0.0) +
+                                                 STOP_MARGIN * (1.0 + fabs(x[i]));
     }
     return 0;
 }
@@ -404,6 +413,15 @@ int fmu_integrator_create(fmu_instance *fi)
         if (!cv->rootsfound || !cv->mode0 || !cv->state0 || !cv->rhs_tau_f) return fail(fi, "allocation", -1);
         if ((flag = CVodeRootInit(cv->mem, cv->nroots, roots))) return fail(fi, "CVodeRootInit", flag);
         CVodeSetNoInactiveRootWarn(cv->mem);
+        /* Every indicator is positive in its mode and ends it where it falls through 0 (a joint stops, slips,
+         * reaches a stop, leaves one). One that starts at 0 and rises (a joint leaving a bound it was set on)
+         * is no event: CVODE reports decreasing crossings only. */
+        int *down = calloc((size_t)cv->nroots, sizeof(int));
+        if (!down) return fail(fi, "allocation", -1);
+        for (int k = 0; k < cv->nroots; ++k) down[k] = -1;
+        flag = CVodeSetRootDirection(cv->mem, down);
+        free(down);
+        if (flag) return fail(fi, "CVodeSetRootDirection", flag);
     }
     cv->t = fi->time;
     cv->restart = 0;
@@ -523,8 +541,10 @@ static double rest_velocity(const fmu_instance *fi) { return start_velocity(fi);
  * (core: manip_limit_impact) with every joint in contact, resting ones included. A joint that rebounds
  * slower than the integration resolves comes to rest (Zeno): below rest_velocity, or where the bounce it
  * starts would rise less than the integration resolves of q there against the acceleration that pushes it
- * back, qd^2 < 2 a h_min with h_min = 10 (rtol |q| + atol). Joints the impulses set moving leave their friction mode. */
-static int impact(fmu_instance *fi, double t, const int *hit)
+ * back, qd^2 < 2 a h_min with h_min = 10 (rtol |q| + atol); so does a joint in contact that the impulses set
+ * moving off its stop that slowly. hit may be all 0: joints that touch their bound (no velocity into it).
+ * Joints in left (may be NULL) left their stop at this event and take no part. Joints the impulses set moving leave their friction mode. */
+static int impact(fmu_instance *fi, double t, const int *hit, const int *left)
 {
     const int n = fi->n;
     manip_model *m = fi->model;
@@ -534,7 +554,10 @@ static int impact(fmu_instance *fi, double t, const int *hit)
     memcpy(qd_minus, fi->qd, (size_t)n * sizeof(double));
     for (int i = 0; i < n; ++i) {
         /* on a bound: hitting it, resting on it, or moving off it (the others' impulses may push it back on) */
-        contact[i] = fi->at_limit[i] ? fi->at_limit[i] : (hit[i] ? hit[i] : touching(&m->joint[i], fi->q[i], fi->qd[i]));
+        contact[i] = fi->at_limit[i] ? fi->at_limit[i]
+                     : hit[i]        ? hit[i]
+                     : left && left[i] ? 0 /* it left its stop at this event: the reaction pulls it off */
+                                       : touching(&m->joint[i], fi->q[i], fi->qd[i]);
         e[i] = hit[i] ? m->joint[i].restitution : 0.0;
         if (e[i] * fabs(qd_minus[i]) < rest_velocity(fi)) e[i] = 0.0;
     }
@@ -550,10 +573,16 @@ static int impact(fmu_instance *fi, double t, const int *hit)
             return -1;
         int zeno = 0;
         for (int i = 0; i < n; ++i) {
-            if (!hit[i] || e[i] == 0.0) continue;
-            /* what the integration resolves of q near the stop: 10 (rtol |q| + atol) */
-            const double a = hit[i] * qdd[i], height = 10.0 * (fi->tolerance * fabs(fi->q[i]) + atol);
-            if (a > 0.0 && fi->qd[i] * fi->qd[i] < 2.0 * a * height) { e[i] = 0.0; zeno = 1; }
+            if (!contact[i] || rest[i] || (hit[i] && e[i] == 0.0)) continue;
+            /* a joint moving off its stop (rebounding, or set moving by the others' impulses) that the acceleration
+             * pushes back on before it rises further than the integration resolves of q there, 10 (rtol |q| + atol):
+             * at rest on the stop instead */
+            const double a = contact[i] * qdd[i], height = 10.0 * (fi->tolerance * fabs(fi->q[i]) + atol);
+            if (a > 0.0 && fi->qd[i] * fi->qd[i] < 2.0 * a * height) {
+                e[i] = 0.0;
+                if (!hit[i]) qd_minus[i] = 0.0; /* below the resolution: as if it had not moved */
+                zeno = 1;
+            }
         }
         if (!zeno) break;
     }
@@ -600,7 +629,7 @@ int fmu_initial_modes(fmu_instance *fi)
         hit[i] = side * fi->qd[i] > 0.0 ? side : 0; /* starts on a bound moving outward: an impact at the start */
         hits += hit[i] != 0;
     }
-    if (hits && impact(fi, fi->time, hit)) return -1;
+    if (hits && impact(fi, fi->time, hit, NULL)) return -1;
     return select_modes(fi, fi->time, NULL, NULL, NULL);
 }
 
@@ -655,13 +684,16 @@ static int handle_roots(fmu_instance *fi, double t)
         const int side = fabs(fi->q[i] - J->upper) <= fabs(fi->q[i] - J->lower) ? 1 : -1;
         fi->q[i] = side > 0 ? J->upper : J->lower; /* exactly on the bound (the root is found to within ttol) */
     }
-    /* every free joint on a bound moving outward hits (its indicator starts at 0: CVODE would not see it go on) */
+    /* every free joint on a bound moving outward hits; one that touched its bound moving off it (its acceleration
+     * turned it back within the root's tolerance) is in contact too, and may come to rest (see impact) */
+    int touched = 0;
     for (int i = 0; i < n; ++i) {
-        if (fi->at_limit[i]) continue;
+        if (fi->at_limit[i] || fi->stuck[i] || left[i]) continue;
         const int side = touching(&fi->model->joint[i], fi->q[i], fi->qd[i]);
         if (side * fi->qd[i] > 0.0) { hit[i] = side; ++hits; }
+        else touched |= side != 0;
     }
-    if (hits && impact(fi, t, hit)) return -1;
+    if ((hits || touched) && impact(fi, t, hit, left)) return -1;
     int released = 0;
     if (select_modes(fi, t, left, &released, NULL)) return -1;
     if (stopped && released)
