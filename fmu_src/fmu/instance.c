@@ -174,7 +174,8 @@ fmu_instance *fmu_instantiate(const char *name, const char *token, const char *r
     if (!fi->name) { free(fi); return NULL; }
     strcpy(fi->name, name ? name : "");
     fi->tolerance = FMU_DEFAULT_TOLERANCE;
-    fi->friction_model = FMU_FRICTION_STICK_SLIP;
+    fi->friction_model = fi->friction_model_enum = FMU_FRICTION_STICK_SLIP;
+    fi->friction_model_code = fi->integrator_code = -1;
     fi->quat_tool[0] = 1.0;
 
     char path[4096];
@@ -192,6 +193,7 @@ fmu_instance *fmu_instantiate(const char *name, const char *token, const char *r
     }
     const int rc = read_robot(fi, f, path);
     fclose(f);
+    if (!rc) fmu_apply_codes(fi);
     if (rc || !(fi->start = snapshot(fi))) {
         fmu_free(fi);
         return NULL;
@@ -297,6 +299,12 @@ fmu_status fmu_terminate(fmu_instance *fi)
     return FMU_OK;
 }
 
+void fmu_apply_codes(fmu_instance *fi)
+{
+    fi->friction_model = fi->friction_model_code >= 0 ? fi->friction_model_code : fi->friction_model_enum;
+    fi->integrator_kind = fi->integrator_code >= 0 ? fi->integrator_code : fi->integrator_enum;
+}
+
 fmu_status fmu_reset(fmu_instance *fi)
 {
     const double *s = fi->start;
@@ -304,6 +312,7 @@ fmu_status fmu_reset(fmu_instance *fi)
         if (fi->vars[k].real) *fi->vars[k].real = s[k];
         else *fi->vars[k].integer = (int)s[k];
     }
+    fmu_apply_codes(fi);
     fi->model->finalized = 0;
     fi->tolerance = FMU_DEFAULT_TOLERANCE;
     fi->time = 0.0;
@@ -457,6 +466,7 @@ fmu_status fmu_set_int(fmu_instance *fi, const unsigned *vr, size_t nvr, const l
             return FMU_ERROR;
         }
         *x->integer = (int)v[k];
+        fmu_apply_codes(fi);
         fi->model->finalized = 0;
         fi->outputs_valid = 0;
     }
@@ -632,6 +642,7 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
     restore_params(fi, saved_params(fi, (fmu_saved *)s));
+    fmu_apply_codes(fi);
     /* Before ExitInitializationMode parameters may be anything; after it, they were valid when saved. */
     const int stepping = s->state == ST_STEP || s->state == ST_STEP_DISCARDED || s->state == ST_TERMINATED;
     if (stepping && !fi->model->finalized && manip_finalize(fi->model)) {

@@ -89,7 +89,9 @@ typedef struct fmu_instance {
     int limit_events;                                  /* impacts, and departures from a stop */
     double p_tool[3], quat_tool[4], kinetic_energy, potential_energy;
     int friction_events;
-    int friction_model, integrator_kind;
+    int friction_model, integrator_kind;               /* in effect: see fmu_apply_codes */
+    int friction_model_enum, integrator_enum;          /* the Enumeration parameters */
+    int friction_model_code, integrator_code;          /* their Integer twins: -1, or the item's value */
     double max_step;
     double tolerance;
     int pending_tolerance_defined;   /* fmi2SetupExperiment, applied at EnterInitializationMode */
@@ -173,6 +175,9 @@ fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time);
 /* q'' and the friction torques at time t of the current step (inputs extrapolated to t). */
 int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double *qd, double *qdd, double *tau_f,
                       double *tau_limit);
+/* The friction model and the integrator in effect: an Integer twin (friction_model_code, integrator_code)
+ * that is not -1 wins over its Enumeration. Importers without Enumerations (libcosim) set the twins. */
+void fmu_apply_codes(fmu_instance *fi);
 /* q0 inside [lower, upper]: 0, or -1 with the variable named in the log. */
 int fmu_check_start_in_range(fmu_instance *fi);
 int fmu_initial_modes(fmu_instance *fi);

@@ -131,12 +131,12 @@ int fmu_build_variables(fmu_instance *fi)
                G_NONE));
     CHECK(x = add(b, "friction_model", VT_ENUM, CA_PARAMETER, VA_FIXED, NULL,
                   "joint friction: none, smooth (tanh) or stick_slip (state events)"));
-    x->integer = &fi->friction_model;
+    x->integer = &fi->friction_model_enum;
     x->declared = "FrictionModel";
     x->min = 0; x->max = 2;
     CHECK(x = add(b, "integrator", VT_ENUM, CA_PARAMETER, VA_FIXED, NULL,
                   "CVODE method: bdf (dense direct Newton) or adams"));
-    x->integer = &fi->integrator_kind;
+    x->integer = &fi->integrator_enum;
     x->declared = "Integrator";
     x->min = 0; x->max = 1;
     CHECK(x = PAR("max_step", &fi->max_step, "s", "largest internal CVODE step (0: no limit)"));
@@ -228,6 +228,15 @@ int fmu_build_variables(fmu_instance *fi)
     CHECK(x = add(b, "limit_events", VT_INT, CA_OUTPUT, VA_DISCRETE, NULL,
                   "number of impacts on the stops and departures from them so far"));
     x->integer = &fi->limit_events;
+    /* Integer twins of the Enumerations, for importers that ignore Enumeration variables (libcosim) */
+    CHECK(x = add(b, "friction_model_code", VT_INT, CA_PARAMETER, VA_FIXED, NULL,
+                  "friction_model as an Integer: -1 as friction_model; 0 none, 1 smooth, 2 stick_slip"));
+    x->integer = &fi->friction_model_code;
+    x->min = -1; x->max = 2;
+    CHECK(x = add(b, "integrator_code", VT_INT, CA_PARAMETER, VA_FIXED, NULL,
+                  "integrator as an Integer: -1 as integrator; 0 bdf, 1 adams"));
+    x->integer = &fi->integrator_code;
+    x->min = -1; x->max = 1;
     fi->nvars = b->count;
     return 0;
 oom:

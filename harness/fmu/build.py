@@ -293,6 +293,8 @@ def _variable_xml(v: Variable, version: int) -> str:
     unit = f' unit="{v.unit}"' if v.unit and v.type == "Real" else ""
     if v.type == "Real":  # the bounds the FMU enforces (an Enumeration's are its items)
         unit += "".join(f' {k}="{b!r}"' for k, b in (("min", v.minimum), ("max", v.maximum)) if math.isfinite(b))
+    elif v.type == "Integer" and v.causality == "parameter":
+        unit += "".join(f' {k}="{int(b)}"' for k, b in (("min", v.minimum), ("max", v.maximum)) if math.isfinite(b))
     if v.causality in ("parameter", "input"):
         start_val = (
             str(int(v.start))
