@@ -165,6 +165,7 @@ bench: venv build
 	$(PY) bench/kernels.py
 	$(PY) bench/sundials_kernels.py
 	$(PY) bench/identify.py
+	$(PY) bench/ssp_system.py
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from typing import TYPE_CHECKING
@@ -198,8 +199,10 @@ def cmd_build(args: argparse.Namespace) -> int:
         params = read_params(args.params)
         robot = apply_sets(robot, {k: float(v) for k, v in params.items() if not isinstance(v, str)})
     platforms = args.platform or KNOWN
-    out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction, platforms=platforms)
-    print(f"{out}: {robot.name}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation, {', '.join(platforms)}")
+    out = build_fmu(robot, args.output, version=args.fmi, friction_model=args.friction, platforms=platforms,
+                    controller=args.controller)  # fmt: skip
+    what = f"a {args.controller} controller of {robot.name}" if args.controller else robot.name
+    print(f"{out}: {what}, {robot.n} joints, FMI {args.fmi}.0 Co-Simulation, {', '.join(platforms)}")
     return 0
 
 
@@ -213,6 +216,28 @@ def _sets(items: list[str]) -> dict[str, float | str]:
                 raise ValueError(f"--set {name}: {val!r} is neither a number nor an enumeration item") from None
             out[name] = val  # enumerations by name: friction_model=smooth
     return out
+
+
+def cmd_ssp(args: argparse.Namespace) -> int:
+    from .robots.resolve import resolve
+    from .ssp import System, write_ssp
+
+    _writable(args.output, "-o/--output", ".ssp")
+    if not (args.stop_time > 0 and math.isfinite(args.stop_time)):
+        raise ValueError(f"--stop-time must be a time > 0 in s, got {args.stop_time}")
+    values: dict[str, dict[str, float]] = {"arm": {}, "controller": {}}
+    for name, val in _sets(args.set).items():
+        comp, _, var = name.partition(".")
+        if comp not in values or not var or isinstance(val, str):
+            raise ValueError(f"--set {name}={val}: must be arm.NAME=NUMBER or controller.NAME=NUMBER")
+        values[comp][var] = val
+    robot = resolve(args.robot, tip=args.tip, lock=_lock(args.lock))
+    system = System(robot, args.controller, _number(str(args.kp), "--kp"),
+                    None if args.kd is None else _number(str(args.kd), "--kd"), args.amplitude, args.frequency,
+                    args.stop_time, values["arm"], values["controller"])  # fmt: skip
+    out = write_ssp(system, args.output)
+    print(f"{out}: {robot.name} and its {args.controller} controller, SSP 1.0 (FMI 2.0 FMUs, x86_64-linux)")
+    return 0
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -423,6 +448,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="start value of the friction_model parameter (default stick_slip)",
     )
     b.add_argument(
+        "--controller",
+        choices=("gravity", "pd", "ct"),
+        help="a controller FMU of the robot instead of the arm: gravity compensation, gravity-compensated PD or "
+        "computed torque, from the same model (docs/controller.md)",
+    )
+    b.add_argument(
         "--no-limits",
         action="store_true",
         help="no joint stops and no effort limits (the robot's own are dropped; docs/joint-limits.md)",
@@ -436,6 +467,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--params", help="a PARAMS.toml of parameter values (`manip identify` writes one)")
     b.set_defaults(func=cmd_build)
+    sp = sub.add_parser("ssp", help="an arm and its controller as an SSP package (docs/controller.md)")
+    _robot_args(sp)
+    sp.add_argument("-o", "--output", required=True, help="the .ssp to write")
+    sp.add_argument("--controller", choices=("gravity", "pd", "ct"), default="ct", help="the law (default ct)")
+    sp.add_argument("--kp", type=float, default=400.0, help="proportional gain (default 400)")
+    sp.add_argument("--kd", type=float, default=None, help="derivative gain (default 2 sqrt(kp))")
+    sp.add_argument("--amplitude", type=float, default=0.3, help="reference amplitude A in q0 + A (1 - cos 2 pi f t)")
+    sp.add_argument("--frequency", type=float, default=0.25, help="reference frequency f in Hz (default 0.25)")
+    sp.add_argument("--stop-time", type=float, default=2.0, help="the default experiment's stop time (default 2)")
+    sp.add_argument("--set", action="append", default=[], metavar="COMPONENT.NAME=VALUE",
+                    help="a parameter value in the SSP: arm.link[2].mass=1.5, controller.kp[1]=200")  # fmt: skip
+    sp.set_defaults(func=cmd_ssp)
     s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")
     s.add_argument("robot", nargs="?", default="rr", help="preset, .urdf, DH table or .fmu (default: rr)")
     s.add_argument("--stop-time", type=_positive(), default=2.0,

@@ -36,6 +36,15 @@ CORPUS: list[tuple[list[str], str]] = [
     (["build", "rr", "-o", "x.fmu", "--platform", ","], "unknown platform"),
     (["build", "rr", "-o", "x.fmu", "--platform", "x86_64-linux,vax"], "unknown platform 'vax'"),
     (["build", "rr"], "required: -o/--output"),
+    (["build", "rr", "-o", "x.fmu", "--controller", "pid"], "argument --controller: invalid choice"),
+    # ssp: the system package
+    (["ssp", "rr", "-o", "x.fmu"], "-o/--output: 'x.fmu' must end in .ssp"),
+    (["ssp", "rr", "-o", "x.ssp", "--controller", "pid"], "argument --controller: invalid choice"),
+    (["ssp", "rr", "-o", "x.ssp", "--kp", "nan"], "--kp: nan must be a finite number"),
+    (["ssp", "rr", "-o", "x.ssp", "--stop-time", "0"], "--stop-time must be a time > 0"),
+    (["ssp", "rr", "-o", "x.ssp", "--set", "plant.kp[1]=1"], "must be arm.NAME=NUMBER or controller.NAME=NUMBER"),
+    (["ssp", "rr", "-o", "x.ssp", "--set", "controller.kp[1]"], "--set expects NAME=VALUE"),
+    (["ssp", "nope.urdf", "-o", "x.ssp"], "'nope.urdf' does not exist"),
     # simulate: numbers, inputs, parameters, outputs
     (["simulate", "rr", "--stop-time", "0"], "--stop-time: 0 must be"),
     (["simulate", "rr", "--stop-time=-inf"], "--stop-time: -inf must be"),

@@ -41,4 +41,10 @@ enum {
 #define FMU_INTEGRATOR_BDF 0
 #define FMU_INTEGRATOR_ADAMS 1
 
+/* What an FMU is: the arm, or a controller of it (robot.txt's "controller <law>" line; controller.c). */
+#define FMU_ARM 0
+#define FMU_CONTROL_GRAVITY 1 /* tau = G(q) */
+#define FMU_CONTROL_PD 2      /* tau = G(q) + Kp (q_ref - q) + Kd (qd_ref - qd) */
+#define FMU_CONTROL_CT 3      /* tau = M(q) (qdd_ref + Kp e + Kd e') + V(q, qd) + G(q), computed torque */
+
 #endif

@@ -44,7 +44,7 @@ __attribute__((visibility("default"))) int manip_fmu_describe(const char *resour
     /* validate the start values as ExitInitializationMode would */
     int bad = manip_finalize(fi->model);
     if (bad) fprintf(stderr, "invalid parameter: %s\n", manip_error(fi->model));
-    else if (fmu_check_start_in_range(fi)) bad = 4; /* the reason went to the logger */
+    else if (!fi->controller && fmu_check_start_in_range(fi)) bad = 4; /* the reason went to the logger */
     fmu_free(fi);
     return bad ? 3 : 0;
 }

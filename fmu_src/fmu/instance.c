@@ -96,6 +96,23 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
             return -1;
         }
     }
+    /* "controller <law>" after the joints: a controller FMU of this robot (controller.c) */
+    int pending = 0; /* line holds the first value line already */
+    if (fgets(line, sizeof line, f)) {
+        if (strncmp(line, "controller ", 11) == 0) {
+            if (sscanf(line, "controller %63s", a) != 1 ||
+                !(fi->controller = strcmp(a, "gravity") == 0 ? FMU_CONTROL_GRAVITY
+                                   : strcmp(a, "pd") == 0    ? FMU_CONTROL_PD
+                                   : strcmp(a, "ct") == 0    ? FMU_CONTROL_CT
+                                                             : FMU_ARM)) {
+                fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s:%d: unknown controller '%s' (gravity, pd or ct)", path,
+                        3 + n, line + 11);
+                return -1;
+            }
+        } else {
+            pending = 1;
+        }
+    }
     /* storage, then the table, then the values by name */
     size_t nn = (size_t)n;
     fi->q0 = calloc(nn, sizeof(double)); fi->qd0 = calloc(nn, sizeof(double));
@@ -107,12 +124,14 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
     fi->at_limit = calloc(nn, sizeof(int)); fi->tau_limit = calloc(nn, sizeof(double));
     if (!fi->q0 || !fi->qd0 || !fi->tau || !fi->q || !fi->qd || !fi->qdd || !fi->tau_f || !fi->dir || !fi->stuck ||
         !fi->starting || !fi->dtau || !fi->at_limit || !fi->tau_limit ||
-        !fi->scratch || fmu_build_variables(fi)) {
+        !fi->scratch ||
+        (fi->controller ? fmu_controller_create(fi) || fmu_controller_variables(fi) : fmu_build_variables(fi))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory building a %d-joint instance", n);
         return -1;
     }
-    int lineno = 2 + n;
-    while (fgets(line, sizeof line, f)) {
+    int lineno = 2 + n + !pending;
+    while (pending || fgets(line, sizeof line, f)) {
+        pending = 0;
         ++lineno;
         char val[128];
         if (line[0] == '#' || line[0] == '\n') continue;
@@ -212,6 +231,7 @@ void fmu_free(fmu_instance *fi)
     free(fi->q0); free(fi->qd0); free(fi->tau); free(fi->q); free(fi->qd); free(fi->qdd);
     free(fi->tau_f); free(fi->dir); free(fi->stuck); free(fi->scratch); free(fi->starting); free(fi->dtau);
     free(fi->at_limit); free(fi->tau_limit);
+    fmu_controller_free(fi);
     free(fi->vars);
     free(fi->start);
     free(fi->name);
@@ -257,6 +277,11 @@ fmu_status fmu_exit_initialization(fmu_instance *fi)
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "invalid parameter: %s", manip_error(fi->model));
         return FMU_ERROR;
     }
+    if (fi->controller) { /* an algebraic law: nothing to integrate */
+        fi->outputs_valid = 0;
+        fi->state = ST_STEP;
+        return FMU_OK;
+    }
     if (fmu_check_start_in_range(fi)) return FMU_ERROR;
     memcpy(fi->q, fi->q0, (size_t)fi->n * sizeof(double));
     memcpy(fi->qd, fi->qd0, (size_t)fi->n * sizeof(double));
@@ -286,6 +311,12 @@ fmu_status fmu_do_step(fmu_instance *fi, double t, double h, double *last_time)
         return FMU_ERROR;
     }
     if (h == 0.0) return FMU_OK;
+    if (fi->controller) { /* the law has no state: its output at t + h follows the inputs set there */
+        fi->time = t + h;
+        fi->outputs_valid = 0;
+        if (last_time) *last_time = fi->time;
+        return FMU_OK;
+    }
     const fmu_status st = fmu_integrate(fi, t + h, last_time);
     fi->outputs_valid = 0;
     if (st <= FMU_WARNING) fmu_clear_input_derivatives(fi); /* they were for this step */
@@ -567,8 +598,16 @@ static const char *invalid_state(const fmu_instance *fi, fmu_saved *s)
     return NULL;
 }
 
+static fmu_status no_states(fmu_instance *fi, const char *fn)
+{
+    fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: the %s controller FMU has no FMU state "
+            "(canGetAndSetFMUState is false: its law is algebraic)", fn, fmu_controller_name(fi->controller));
+    return FMU_ERROR;
+}
+
 fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
 {
+    if (fi->controller) return no_states(fi, "GetFMUState");
     if (!out) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "GetFMUState: FMUState is NULL");
         return FMU_ERROR;
@@ -630,6 +669,7 @@ static void restore_params(fmu_instance *fi, const double *p)
 
 fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
 {
+    if (fi->controller) return no_states(fi, "SetFMUState");
     if (!is_saved_state(fi, s)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: not a state of a %d-joint instance of this FMU", fi->n);
         return FMU_ERROR;
@@ -680,6 +720,7 @@ void fmu_free_state(fmu_saved *s) { free(s); }
 
 fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *buf, size_t size)
 {
+    if (fi->controller) return no_states(fi, "SerializeFMUState");
     const size_t need = fmu_state_size(fi);
     if (!is_saved_state(fi, s)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SerializeFMUState: not a state of a %d-joint instance of this FMU",
@@ -703,6 +744,7 @@ fmu_status fmu_serialize(fmu_instance *fi, const fmu_saved *s, unsigned char *bu
 
 fmu_status fmu_deserialize(fmu_instance *fi, const unsigned char *buf, size_t size, fmu_saved **out)
 {
+    if (fi->controller) return no_states(fi, "DeserializeFMUState");
     const size_t need = fmu_state_size(fi);
     unsigned head[8];
     const char *bad = NULL;

@@ -65,6 +65,16 @@ enum { LOG_EVENTS = 1, LOG_STATUS_WARNING = 2, LOG_STATUS_DISCARD = 4, LOG_STATU
 
 struct fmu_integrator; /* integrator.c */
 
+/* A controller FMU's variables (controller.c): from the same robot model as the arm's. */
+typedef struct {
+    double *q, *qd, *q_ref, *qd_ref, *qdd_ref; /* inputs (n each): measured state, reference */
+    double *tau;                               /* output (n) */
+    double *kp, *kd, *tau_max;                 /* gains; |tau| clipped to tau_max (0 or +inf: none) */
+    int ref_internal;                          /* the reference from q_ref(t) = ref_q0 + ref_amplitude (1 - cos 2 pi f t) */
+    double *ref_q0, *ref_amplitude, ref_frequency;
+    double *a, *ref;                           /* scratch: the commanded acceleration (n), the reference (3 n) */
+} fmu_controller;
+
 typedef struct fmu_instance {
     char *name;
     unsigned token_hash; /* FNV-1a of the GUID / instantiation token: a serialized state names its FMU */
@@ -110,6 +120,9 @@ typedef struct fmu_instance {
 
     struct fmu_integrator *cv;
     double *scratch;     /* 10 n + 16 doubles (integrator.c) */
+
+    int controller;      /* FMU_ARM, or the FMU is a controller with this law (FMU_CONTROL_*) */
+    fmu_controller *ctrl;
 } fmu_instance;
 
 /* Read resources/robot.txt, build the model and the variable table. */
@@ -165,6 +178,14 @@ int fmu_find_by_name(const fmu_instance *fi, const char *name);
 
 /* outputs.c */
 int fmu_update_outputs(fmu_instance *fi, unsigned groups);
+
+/* controller.c */
+int fmu_controller_create(fmu_instance *fi);
+void fmu_controller_free(fmu_instance *fi);
+int fmu_controller_variables(fmu_instance *fi);
+/* tau from the inputs (or the internal reference) at fi->time; 0, or -1 with the model's message. */
+int fmu_controller_torque(fmu_instance *fi);
+const char *fmu_controller_name(int law);
 
 /* integrator.c */
 int fmu_integrator_create(fmu_instance *fi);

@@ -62,6 +62,70 @@ static int vec(builder *b, const char *base, double *p, int k, var_causality c, 
     return 0;
 }
 
+/* The robot's links and joints (friction too, for the arm; a controller's model has none): the same names
+ * in the arm FMU and in the controller FMU, so that one set of values parameterizes both. */
+static int robot_parameters(builder *b, int with_friction)
+{
+    fmu_instance *fi = b->fi;
+    const int n = fi->n;
+    manip_model *m = fi->model;
+    char nm[48];
+    static const char *qu[2][4] = {{"rad", "rad/s", "rad/s2", "N.m"}, {"m", "m/s", "m/s2", "N"}};
+#define CHECK(e) do { if (!(e)) goto oom; } while (0)
+    for (int i = 0; i < n; ++i) {
+        manip_link *L = &m->link[i];
+        char base[32];
+        snprintf(nm, sizeof nm, "link[%d].mass", i + 1);
+        CHECK(PAR(nm, &L->mass, "kg", "link mass"));
+        snprintf(base, sizeof base, "link[%d].com", i + 1);
+        CHECK(!vec(b, base, L->com, 3, CA_PARAMETER, VA_FIXED, "m", "centre of mass in link frame", G_NONE));
+        snprintf(base, sizeof base, "link[%d].inertia", i + 1);
+        CHECK(!vec(b, base, L->inertia, 6, CA_PARAMETER, VA_FIXED, "kg.m2",
+                   "inertia about the COM in link axes: Ixx Iyy Izz Ixy Ixz Iyz (tensor entries)", G_NONE));
+    }
+    for (int i = 0; i < n; ++i) {
+        manip_joint *J = &m->joint[i];
+        const int p = J->type == MANIP_PRISMATIC;
+        struct { const char *f; double *ptr; const char *unit; const char *desc; } jp[] = {
+            {"viscous", &J->friction.viscous, p ? "N.s/m" : "N.m.s/rad", "viscous friction coefficient"},
+            {"coulomb", &J->friction.coulomb, qu[p][3], "Coulomb friction while sliding (dynamic coefficient)"},
+            {"static", &J->friction.static_, qu[p][3], "break-away friction at rest (static coefficient)"},
+            {"stribeck_velocity", &J->friction.stribeck_velocity, qu[p][1],
+             "Stribeck velocity (0: no Stribeck curve)"},
+            {"smooth_velocity", &J->friction.smooth_velocity, qu[p][1], "velocity scale of the smooth (tanh) friction"},
+            {"armature", &J->armature, p ? "kg" : "kg.m2", "rotor inertia reflected to the joint"},
+        };
+        for (size_t k = with_friction ? 0 : 5; k < sizeof jp / sizeof jp[0]; ++k) { /* jp[5]: armature */
+            snprintf(nm, sizeof nm, "joint[%d].%s", i + 1, jp[k].f);
+            CHECK(PAR(nm, jp[k].ptr, jp[k].unit, jp[k].desc));
+        }
+        if (J->frame == MANIP_URDF) {
+            char base[32];
+            snprintf(base, sizeof base, "joint[%d].xyz", i + 1);
+            CHECK(!vec(b, base, J->xyz, 3, CA_PARAMETER, VA_FIXED, "m", "joint origin in the parent link frame (URDF)",
+                       G_NONE));
+            snprintf(base, sizeof base, "joint[%d].rpy", i + 1);
+            CHECK(!vec(b, base, J->rpy, 3, CA_PARAMETER, VA_FIXED, "rad", "joint orientation (URDF roll pitch yaw)",
+                       G_NONE));
+            snprintf(base, sizeof base, "joint[%d].axis", i + 1);
+            CHECK(!vec(b, base, J->axis, 3, CA_PARAMETER, VA_FIXED, "1", "joint axis in the joint frame (URDF)",
+                       G_NONE));
+        } else {
+            const char *conv = J->frame == MANIP_DH ? "classic DH" : "modified DH (Craig, a_{i-1})";
+            struct { const char *f; double *ptr; const char *unit; } dh[] = {
+                {"a", &J->a, "m"}, {"alpha", &J->alpha, "rad"}, {"d", &J->d, "m"}, {"theta", &J->theta, "rad"}};
+            for (size_t k = 0; k < 4; ++k) {
+                snprintf(nm, sizeof nm, "joint[%d].%s", i + 1, dh[k].f);
+                CHECK(PAR(nm, dh[k].ptr, dh[k].unit, conv));
+            }
+        }
+    }
+    return 0;
+oom:
+    return -1;
+#undef CHECK
+}
+
 int fmu_build_variables(fmu_instance *fi)
 {
     builder bb = {fi, 0, 0}, *b = &bb;
@@ -148,54 +212,7 @@ int fmu_build_variables(fmu_instance *fi)
                G_NONE));
     CHECK(!vec(b, "tool_rpy", m->tool_rpy, 3, CA_PARAMETER, VA_FIXED, "rad",
                "tool frame orientation in link frame n (URDF roll pitch yaw)", G_NONE));
-    for (int i = 0; i < n; ++i) {
-        manip_link *L = &m->link[i];
-        char base[32];
-        snprintf(nm, sizeof nm, "link[%d].mass", i + 1);
-        CHECK(PAR(nm, &L->mass, "kg", "link mass"));
-        snprintf(base, sizeof base, "link[%d].com", i + 1);
-        CHECK(!vec(b, base, L->com, 3, CA_PARAMETER, VA_FIXED, "m", "centre of mass in link frame", G_NONE));
-        snprintf(base, sizeof base, "link[%d].inertia", i + 1);
-        CHECK(!vec(b, base, L->inertia, 6, CA_PARAMETER, VA_FIXED, "kg.m2",
-                   "inertia about the COM in link axes: Ixx Iyy Izz Ixy Ixz Iyz (tensor entries)", G_NONE));
-    }
-    for (int i = 0; i < n; ++i) {
-        manip_joint *J = &m->joint[i];
-        const int p = J->type == MANIP_PRISMATIC;
-        struct { const char *f; double *ptr; const char *unit; const char *desc; } jp[] = {
-            {"viscous", &J->friction.viscous, p ? "N.s/m" : "N.m.s/rad", "viscous friction coefficient"},
-            {"coulomb", &J->friction.coulomb, qu[p][3], "Coulomb friction while sliding (dynamic coefficient)"},
-            {"static", &J->friction.static_, qu[p][3], "break-away friction at rest (static coefficient)"},
-            {"stribeck_velocity", &J->friction.stribeck_velocity, qu[p][1],
-             "Stribeck velocity (0: no Stribeck curve)"},
-            {"smooth_velocity", &J->friction.smooth_velocity, qu[p][1], "velocity scale of the smooth (tanh) friction"},
-            {"armature", &J->armature, p ? "kg" : "kg.m2", "rotor inertia reflected to the joint"},
-        };
-        for (size_t k = 0; k < sizeof jp / sizeof jp[0]; ++k) {
-            snprintf(nm, sizeof nm, "joint[%d].%s", i + 1, jp[k].f);
-            CHECK(PAR(nm, jp[k].ptr, jp[k].unit, jp[k].desc));
-        }
-        if (J->frame == MANIP_URDF) {
-            char base[32];
-            snprintf(base, sizeof base, "joint[%d].xyz", i + 1);
-            CHECK(!vec(b, base, J->xyz, 3, CA_PARAMETER, VA_FIXED, "m", "joint origin in the parent link frame (URDF)",
-                       G_NONE));
-            snprintf(base, sizeof base, "joint[%d].rpy", i + 1);
-            CHECK(!vec(b, base, J->rpy, 3, CA_PARAMETER, VA_FIXED, "rad", "joint orientation (URDF roll pitch yaw)",
-                       G_NONE));
-            snprintf(base, sizeof base, "joint[%d].axis", i + 1);
-            CHECK(!vec(b, base, J->axis, 3, CA_PARAMETER, VA_FIXED, "1", "joint axis in the joint frame (URDF)",
-                       G_NONE));
-        } else {
-            const char *conv = J->frame == MANIP_DH ? "classic DH" : "modified DH (Craig, a_{i-1})";
-            struct { const char *f; double *ptr; const char *unit; } dh[] = {
-                {"a", &J->a, "m"}, {"alpha", &J->alpha, "rad"}, {"d", &J->d, "m"}, {"theta", &J->theta, "rad"}};
-            for (size_t k = 0; k < 4; ++k) {
-                snprintf(nm, sizeof nm, "joint[%d].%s", i + 1, dh[k].f);
-                CHECK(PAR(nm, dh[k].ptr, dh[k].unit, conv));
-            }
-        }
-    }
+    CHECK(!robot_parameters(b, 1));
     /* Hard stops (joint_limits.c): after every earlier variable, whose value references they leave as they were. */
     for (int i = 0; i < n; ++i) {
         manip_joint *J = &m->joint[i];
@@ -251,4 +268,78 @@ int fmu_find_by_name(const fmu_instance *fi, const char *name)
     for (int k = 0; k < fi->nvars; ++k)
         if (strcmp(fi->vars[k].name, name) == 0) return k;
     return -1;
+}
+
+/* A controller FMU's table (controller.c): its inputs and output by the arm's names (q, qd, tau), the
+ * reference, the gains and limits, the internal reference, then the robot model's parameters by the arm's
+ * names (a set of values for the arm parameterizes its controller's model too). */
+int fmu_controller_variables(fmu_instance *fi)
+{
+    builder bb = {fi, 0, 0}, *b = &bb;
+    const int n = fi->n;
+    manip_model *m = fi->model;
+    fmu_controller *c = fi->ctrl;
+    static const char *qu[2][4] = {{"rad", "rad/s", "rad/s2", "N.m"}, {"m", "m/s", "m/s2", "N"}};
+    char nm[48];
+    fmu_var *x;
+#define CHECK(e) do { if (!(e)) return -1; } while (0)
+    CHECK(x = real(b, "time", &fi->time, CA_INDEPENDENT, VA_CONTINUOUS, "s", "simulation time"));
+    struct { const char *base; double *p; int unit; const char *desc; } in[] = {
+        {"q", c->q, 0, "measured joint position"},
+        {"qd", c->qd, 1, "measured joint velocity"},
+        {"q_ref", c->q_ref, 0, "reference joint position (unused with ref_internal)"},
+        {"qd_ref", c->qd_ref, 1, "reference joint velocity (unused with ref_internal)"},
+        {"qdd_ref", c->qdd_ref, 2, "reference joint acceleration (ct; unused with ref_internal)"},
+    };
+    for (size_t k = 0; k < sizeof in / sizeof in[0]; ++k)
+        for (int i = 0; i < n; ++i) {
+            const int p = m->joint[i].type == MANIP_PRISMATIC;
+            snprintf(nm, sizeof nm, "%s[%d]", in[k].base, i + 1);
+            CHECK(real(b, nm, &in[k].p[i], CA_INPUT, VA_CONTINUOUS, qu[p][in[k].unit], in[k].desc));
+        }
+    for (int i = 0; i < n; ++i) {
+        const int p = m->joint[i].type == MANIP_PRISMATIC;
+        snprintf(nm, sizeof nm, "tau[%d]", i + 1);
+        CHECK(x = real(b, nm, &c->tau[i], CA_OUTPUT, VA_CONTINUOUS, qu[p][3], "the controller's joint torque (force)"));
+        x->group = G_DYNAMICS;
+    }
+    for (int i = 0; i < n; ++i) {
+        const int p = m->joint[i].type == MANIP_PRISMATIC;
+        snprintf(nm, sizeof nm, "kp[%d]", i + 1);
+        CHECK(x = PAR(nm, &c->kp[i], NULL, "proportional gain (pd: N.m/rad as tau/e; ct: on the acceleration)"));
+        x->min = 0.0;
+        snprintf(nm, sizeof nm, "kd[%d]", i + 1);
+        CHECK(x = PAR(nm, &c->kd[i], NULL, "derivative gain"));
+        x->min = 0.0;
+        snprintf(nm, sizeof nm, "tau_max[%d]", i + 1);
+        CHECK(x = PAR(nm, &c->tau_max[i], qu[p][3], "|tau| is clipped to tau_max (0 or +inf: no clipping)"));
+        x->min = 0.0;
+        x->infinite_ok = 1;
+    }
+    CHECK(x = add(b, "ref_internal", VT_BOOL, CA_PARAMETER, VA_FIXED, NULL,
+                  "reference q_ref = ref_q0 + ref_amplitude (1 - cos 2 pi ref_frequency t) instead of the inputs"));
+    x->integer = &c->ref_internal;
+    x->min = 0; x->max = 1;
+    for (int i = 0; i < n; ++i) {
+        const int p = m->joint[i].type == MANIP_PRISMATIC;
+        snprintf(nm, sizeof nm, "ref_q0[%d]", i + 1);
+        CHECK(PAR(nm, &c->ref_q0[i], qu[p][0], "internal reference: start position"));
+        snprintf(nm, sizeof nm, "ref_amplitude[%d]", i + 1);
+        CHECK(PAR(nm, &c->ref_amplitude[i], qu[p][0], "internal reference: amplitude A"));
+    }
+    CHECK(x = PAR("ref_frequency", &c->ref_frequency, "Hz", "internal reference: frequency"));
+    x->min = 0.0;
+    CHECK(!vec(b, "gravity", m->gravity, 3, CA_PARAMETER, VA_FIXED, "m/s2", "gravity vector, base coordinates",
+               G_NONE));
+    CHECK(PAR("payload_mass", &m->payload_mass, "kg", "point-mass payload at payload_com"));
+    CHECK(!vec(b, "payload_com", m->payload_com, 3, CA_PARAMETER, VA_FIXED, "m", "payload position in the tool frame",
+               G_NONE));
+    CHECK(!vec(b, "tool_xyz", m->tool_xyz, 3, CA_PARAMETER, VA_FIXED, "m", "tool frame origin in link frame n",
+               G_NONE));
+    CHECK(!vec(b, "tool_rpy", m->tool_rpy, 3, CA_PARAMETER, VA_FIXED, "rad",
+               "tool frame orientation in link frame n (URDF roll pitch yaw)", G_NONE));
+    CHECK(!robot_parameters(b, 0));
+    fi->nvars = b->count;
+    return 0;
+#undef CHECK
 }

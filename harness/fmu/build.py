@@ -55,7 +55,10 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "kg": {"kg": 1},
     "kg.m2": {"kg": 1, "m": 2},
+    "Hz": {"s": -1},
 }
+CONTROLLERS = ("gravity", "pd", "ct")  # a controller FMU's laws (fmu_src/fmu/controller.c)
+CONTROLLER_TEXT = {"gravity": "Gravity-compensation", "pd": "Gravity-compensated PD", "ct": "Computed-torque"}
 
 LOG_CATEGORIES = {
     "logEvents": "stick and slip transitions of the joint friction",
@@ -93,10 +96,16 @@ def fmu_library(version: int) -> Path:
     return lib
 
 
-def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
-    """resources/robot.txt: structure, then every parameter's start value by name."""
+def robot_file(robot: Robot, friction_model: str = "stick_slip", controller: str | None = None) -> str:
+    """resources/robot.txt: structure, then every parameter's start value by name. With ``controller``
+    (gravity, pd, ct): a controller FMU of the robot, whose model has the robot's frames and links (and no
+    friction, stops or start state)."""
     lines = ["manip-robot 1", f"n {robot.n}"]
     lines += [f"joint {i + 1} {j.type} {j.frame}" for i, j in enumerate(robot.joints)]
+    if controller is not None:
+        if controller not in CONTROLLERS:
+            raise BuildError(f"--controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+        lines.append(f"controller {controller}")
     lines.append(f"# {robot.name}: {robot.source}".replace("\n", " "))
     lines.append(f"#joint_names {json.dumps(robot.joint_names)}")  # a comment to the FMU: for `manip replay FMU`
 
@@ -106,13 +115,15 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
             raise BuildError(f"{robot.name}: {name} = {value} is not finite")
         lines.append(f"{name} {value!r}")  # inf: the C reader's strtod takes it
 
+    arm = controller is None
     q0 = robot.start_q
-    for i in range(robot.n):
+    for i in range(robot.n if arm else 0):
         put(f"q0[{i + 1}]", q0[i])
         put(f"qd0[{i + 1}]", 0.0)
     for k, g in enumerate(robot.gravity):
         put(f"gravity[{k + 1}]", g)
-    put("friction_model", FRICTION_MODELS.index(friction_model))
+    if arm:
+        put("friction_model", FRICTION_MODELS.index(friction_model))
     put("payload_mass", robot.payload_mass)
     for k in range(3):
         put(f"payload_com[{k + 1}]", robot.payload_com[k])
@@ -127,19 +138,20 @@ def robot_file(robot: Robot, friction_model: str = "stick_slip") -> str:
             put(f"{p}.inertia[{k + 1}]", link.inertia[k])
         p = f"joint[{i + 1}]"
         f = j.friction
-        for name, v in (
+        friction = (
             ("viscous", f.viscous),
             ("coulomb", f.coulomb),
             ("static", f.static),
             ("stribeck_velocity", f.stribeck_velocity),
             ("smooth_velocity", f.smooth_velocity),
-            ("armature", j.armature),
-        ):
+        )
+        for name, v in (*(friction if arm else ()), ("armature", j.armature)):
             put(f"{p}.{name}", v)
-        put(f"{p}.lower", j.lower, infinite_ok=True)
-        put(f"{p}.upper", j.upper, infinite_ok=True)
-        put(f"{p}.restitution", j.restitution)
-        put(f"{p}.effort_limit", j.effort_limit, infinite_ok=True)
+        if arm:
+            put(f"{p}.lower", j.lower, infinite_ok=True)
+            put(f"{p}.upper", j.upper, infinite_ok=True)
+            put(f"{p}.restitution", j.restitution)
+            put(f"{p}.effort_limit", j.effort_limit, infinite_ok=True)
         if j.frame == "urdf":
             for k in range(3):
                 put(f"{p}.xyz[{k + 1}]", j.xyz[k])
@@ -196,7 +208,9 @@ def _enumeration_types(version: int) -> list[str]:
     return out
 
 
-def _direct_feedthrough(v: Variable) -> bool:
+def _direct_feedthrough(v: Variable, controller: str | None = None) -> bool:
+    if controller is not None:
+        return True  # tau follows every input at once
     return v.name.startswith(("qdd[", "tau_friction[", "tau_limit["))
 
 
@@ -207,12 +221,23 @@ def _version_sources(version: int) -> dict[str, bytes]:
 
 
 def model_description(
-    robot: Robot, variables: list[Variable], version: int, model_id: str, token: str, sources: list[str] = ()
+    robot: Robot,
+    variables: list[Variable],
+    version: int,
+    model_id: str,
+    token: str,
+    sources: list[str] = (),
+    controller: str | None = None,
 ) -> str:
     used = {v.unit for v in variables if v.unit}
     inputs = [v for v in variables if v.causality == "input"]
     outputs = [v for v in variables if v.causality == "output"]
-    desc = quoteattr(f"Manipulator dynamics of {robot.name} ({robot.n} joints): forward dynamics integrated by CVODE")
+    desc = quoteattr(
+        f"Manipulator dynamics of {robot.name} ({robot.n} joints): forward dynamics integrated by CVODE"
+        if controller is None
+        else f"{CONTROLLER_TEXT[controller]} controller of {robot.name} ({robot.n} joints), from the arm's model"
+    )
+    states = "false" if controller else "true"  # a controller's law is algebraic: no FMU state
     L = ['<?xml version="1.0" encoding="UTF-8"?>']
     if version == 2:
         L.append(
@@ -222,9 +247,9 @@ def model_description(
         )
         L.append(
             f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
-            'canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
+            f'canInterpolateInputs="{states}" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
             'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
-            'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"'
+            f'canGetAndSetFMUstate="{states}" canSerializeFMUstate="{states}" providesDirectionalDerivative="false"'
             + (">" if sources else "/>")
         )
         if sources:  # FMI 2.0: the source files to compile (FMI 3.0: sources/buildDescription.xml)
@@ -240,7 +265,7 @@ def model_description(
         )
         L.append(
             f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
-            'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="false" '
+            f'canGetAndSetFMUState="{states}" canSerializeFMUState="{states}" providesDirectionalDerivatives="false" '
             'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
             'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>'
         )
@@ -261,7 +286,8 @@ def model_description(
         L.append("    <Outputs>")
         for v in outputs:
             L.append(
-                f'      <Unknown index="{index[v.vr]}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>'
+                f'      <Unknown index="{index[v.vr]}" '
+                f'dependencies="{deps_in if _direct_feedthrough(v, controller) else ""}"/>'
             )
         L.append("    </Outputs>")
         L.append("    <InitialUnknowns>")
@@ -271,7 +297,8 @@ def model_description(
         deps_in = " ".join(str(v.vr) for v in inputs)
         for v in outputs:
             L.append(
-                f'    <Output valueReference="{v.vr}" dependencies="{deps_in if _direct_feedthrough(v) else ""}"/>'
+                f'    <Output valueReference="{v.vr}" '
+                f'dependencies="{deps_in if _direct_feedthrough(v, controller) else ""}"/>'
             )
         L += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in outputs]
     L.append("  </ModelStructure>")
@@ -363,6 +390,7 @@ def build_fmu(
     version: int = 2,
     friction_model: str = "stick_slip",
     platforms: tuple[str, ...] = KNOWN,
+    controller: str | None = None,
 ) -> Path:
     """Write OUT.fmu for ``robot``: FMI 2.0 or 3.0 Co-Simulation, with a binary for each of
     ``platforms`` and, with "source", the sources. Everything is checked before a byte is written."""
@@ -375,10 +403,11 @@ def build_fmu(
     except PlatformError as e:
         raise BuildError(str(e)) from None
     out = Path(out)
-    text = robot_file(robot, friction_model)
+    text = robot_file(robot, friction_model, controller)
     digest = hashlib.sha256(f"{version}\n{text}".encode()).hexdigest()
     token = "{" + str(uuid.UUID(digest[:32])) + "}"
     model_id = "manip_" + "".join(c if c.isalnum() else "_" for c in robot.name)
+    model_id += f"_{controller}" if controller else ""  # a controller FMU of the robot
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         (root / "resources").mkdir()
@@ -388,7 +417,7 @@ def build_fmu(
         variables = describe(root / "resources", version)
         files = source_files(tree) if tree is not None else []
         (root / "modelDescription.xml").write_text(
-            model_description(robot, variables, version, model_id, token, files if version == 2 else [])
+            model_description(robot, variables, version, model_id, token, files if version == 2 else [], controller)
         )
         for name, lib in binaries.items():
             folder = root / "binaries" / PLATFORMS[name].folder(version)

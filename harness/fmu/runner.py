@@ -158,7 +158,9 @@ class Runner:
         self._tau_vr = (C.c_uint * n)(*self.vr_tau)
         self._tau_ptr, self._dtau_ptr = self._tau.ctypes.data_as(_P_REAL), self._dtau.ctypes.data_as(_P_REAL)
         self._orders = (C.c_int * n)(*([1] * n))
-        self._stuck_vr = (C.c_uint * n)(*self.vrs(f"stuck[{i + 1}]" for i in range(n)))
+        # a controller FMU (manip build --controller) has no stuck flags: its tau[i] are its outputs
+        self.controller = f"stuck[{n}]" not in self.vr
+        self._stuck_vr = (C.c_uint * n)(*([] if self.controller else self.vrs(f"stuck[{i + 1}]" for i in range(n))))
         self._at_limit_vr = self.vrs(f"at_limit[{i + 1}]" for i in range(n)) if f"at_limit[{n}]" in self.vr else []
         self._stuck_buf = ((C.c_int if self.version == 2 else C.c_bool) * n)()
         self._flags = [C.c_bool() for _ in range(3)]

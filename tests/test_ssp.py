@@ -1,0 +1,210 @@
+"""`manip ssp`: an arm and its controller as an SSP 1.0 package, run by libcosim and by FMPy's SSP
+simulation, each against the coupling order it states, reproduced here with our runner, bitwise.
+
+libcosim (a Jacobi master, time in integer ns): in initialization mode it sets the parameter sets and
+hands the arm's outputs to the controller and the controller's tau to the arm; then at each step both
+FMUs step [t_k, t_k+1] with the inputs they hold, and the outputs are exchanged after it. The arm therefore
+applies over [t_k, t_k+1] the tau that the controller computed from the state at t_k-1 and its reference
+at t_k (tau_0 from q0 at t = 0): each output is held one step. FMPy's simulate_ssp is a Jacobi master too,
+but its connectors start at 0 (the arm's first step has tau = 0) and its time is a running sum of h."""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.ssp.ssd import Parameter, ParameterSet, read_ssd, read_ssv
+from libcosimpy.CosimEnums import CosimVariableType
+from libcosimpy.CosimExecution import CosimExecution
+from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+from libcosimpy.CosimObserver import CosimObserver
+
+from harness.fmu.runner import Runner
+from harness.profiles import trajectory
+from harness.robots.presets import puma560, rr
+from harness.ssp import SSPError, System, read_system, write_ssp
+
+STEP_NS, STEPS = 2_000_000, 500  # 2 ms, 1 s
+log_output_level(CosimLogLevel.ERROR)
+
+
+@pytest.fixture(scope="module")
+def systems(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("ssp")
+    robots = (("rr", rr()), ("puma560", puma560()))
+    return {name: write_ssp(System(robot), root / f"{name}.ssp") for name, robot in robots}
+
+
+def unpack(ssp: Path, tmp: Path) -> dict[str, tuple[Runner, dict[str, str]]]:
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(tmp)
+    out = {}
+    for comp in ("arm", "controller"):
+        values = {p.name: p.value for p in read_ssv(str(tmp / f"resources/{comp}.ssv")).parameters}
+        out[comp] = (Runner(tmp / f"resources/{comp}.fmu"), values)
+    return out
+
+
+def typed(r: Runner, values: dict[str, str]) -> dict[str, float | bool]:
+    return {k: (v == "true") if r.types[k] == "Boolean" else float(v) for k, v in values.items()}
+
+
+def state(arm: Runner) -> dict[str, float]:
+    q, qd = arm.vector("q"), arm.vector("qd")
+    return {**{f"q[{i + 1}]": v for i, v in enumerate(q)}, **{f"qd[{i + 1}]": v for i, v in enumerate(qd)}}
+
+
+def libcosim_order(ssp: Path, tmp: Path) -> tuple[np.ndarray, np.ndarray]:
+    """q of the arm and tau of the controller at t_1 .. t_STEPS, in libcosim's order (module docstring)."""
+    fmus = unpack(ssp, tmp)
+    (arm, av), (ctrl, cv) = fmus["arm"], fmus["controller"]
+    for r, v in ((arm, av), (ctrl, cv)):
+        r.fmu.setupExperiment(startTime=0.0)
+        r.fmu.enterInitializationMode()
+        r.set_values(typed(r, v))
+    ctrl.set_values(state(arm))
+    arm.set_values({f"tau[{i + 1}]": v for i, v in enumerate(ctrl.vector("tau"))})
+    for r in (arm, ctrl):
+        r.fmu.exitInitializationMode()
+    qs, taus = [], []
+    for k in range(STEPS):
+        t0, t1 = k * STEP_NS / 1e9, (k + 1) * STEP_NS / 1e9
+        for r in (arm, ctrl):
+            r.time = t0
+            r.step(t1 - t0)
+        x, tau = state(arm), ctrl.vector("tau")
+        qs.append(arm.vector("q"))
+        taus.append(tau)
+        ctrl.set_values(x)
+        arm.set_tau(tau)
+    arm.close()
+    ctrl.close()
+    return np.array(qs), np.array(taus)
+
+
+def libcosim_run(ssp: Path) -> tuple[np.ndarray, np.ndarray]:
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=STEP_NS)
+    index = {s.name.decode(): s.index for s in ex.slave_infos()}
+    a, c = index["arm"], index["controller"]
+    vr_a = {v.name.decode(): v.reference for v in ex.slave_variables(a)}
+    vr_c = {v.name.decode(): v.reference for v in ex.slave_variables(c)}
+    n = sum(1 for k in vr_c if k.startswith("tau["))
+    obs = CosimObserver.create_time_series()
+    ex.add_observer(obs)
+    for i in range(n):
+        obs.start_time_series(a, vr_a[f"q[{i + 1}]"], CosimVariableType.REAL)
+        obs.start_time_series(c, vr_c[f"tau[{i + 1}]"], CosimVariableType.REAL)
+    assert ex.simulate_until((STEPS + 1) * STEP_NS)
+    q = np.array([obs.time_series_real_samples(a, vr_a[f"q[{i + 1}]"], 1, STEPS)[2] for i in range(n)]).T
+    tau = np.array([obs.time_series_real_samples(c, vr_c[f"tau[{i + 1}]"], 1, STEPS)[2] for i in range(n)]).T
+    return q, tau
+
+
+def test_the_ssp_archive_is_valid_and_names_its_connections_by_variable(systems):
+    ssp = systems["puma560"]
+    with zipfile.ZipFile(ssp) as z:
+        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/arm.fmu", "resources/arm.ssv",
+                                        "resources/controller.fmu", "resources/controller.ssv"]  # fmt: skip
+    ssd = read_ssd(str(ssp))  # FMPy validates against the SSP 1.0 schema
+    assert [e.name for e in ssd.system.elements] == ["arm", "controller"]
+    from defusedxml import ElementTree as SafeET
+
+    with zipfile.ZipFile(ssp) as z:
+        root = SafeET.fromstring(z.read("SystemStructure.ssd"))
+    de = root.find("{http://ssp-standard.org/SSP1/SystemStructureDescription}DefaultExperiment")
+    assert (de.get("startTime"), de.get("stopTime")) == ("0", "2.0")
+    _, connections = read_system(ssp)
+    assert len(connections) == 3 * 6
+    assert {(c.start[1], c.end[1]) for c in connections if c.start[0] == "controller"} == {
+        (f"tau[{i}]", f"tau[{i}]") for i in range(1, 7)
+    }
+
+
+@pytest.mark.parametrize("name", ["rr", "puma560"])
+def test_libcosim_runs_the_ssp_in_its_stated_order_bitwise(systems, tmp_path, name):
+    q, tau = libcosim_run(systems[name])
+    q_ref, tau_ref = libcosim_order(systems[name], tmp_path)
+    np.testing.assert_array_equal(q, q_ref)
+    np.testing.assert_array_equal(tau, tau_ref)
+    # and the arm follows its reference with the state one step old: the frictionless RR arm within 2e-3 rad
+    # at 2 ms and Kp = 400; the PUMA 560 within 0.05 rad, its Coulomb friction (up to 13 N m at joint 2),
+    # which the ct law does not compensate, dominating
+    robot = rr() if name == "rr" else puma560()
+    traj = trajectory(np.array(robot.start_q), np.full(robot.n, 0.3), 0.25)
+    t = np.arange(1, STEPS + 1) * STEP_NS / 1e9
+    err = np.abs(q - np.array([traj(tk)[0] for tk in t])).max()
+    assert err < (2e-3 if name == "rr" else 0.05), err
+
+
+def fmpy_order(ssp: Path, tmp: Path, stop: float, h: float) -> np.ndarray:
+    """q of the arm in FMPy's simulate_ssp order: connectors start at 0, each component in turn sets its
+    inputs, steps and reads its outputs, then the connections are applied; time is a running sum."""
+    fmus = unpack(ssp, tmp)
+    (arm, av), (ctrl, cv) = fmus["arm"], fmus["controller"]
+    for r, v in ((arm, av), (ctrl, cv)):
+        r.fmu.setupExperiment(startTime=0.0)
+        r.set_values(typed(r, v))  # before initialization, as FMPy sets a parameter set
+        r.fmu.enterInitializationMode()
+        r.fmu.exitInitializationMode()
+    n = arm.n
+    tau, x = np.zeros(n), dict.fromkeys(state(arm), 0.0)
+    t, qs = 0.0, []
+    while t < stop:
+        arm.set_tau(tau)
+        arm.time = t
+        arm.step(h)
+        x_new = state(arm)
+        ctrl.set_values(x)
+        ctrl.time = t
+        ctrl.step(h)
+        tau, x = ctrl.vector("tau"), x_new
+        qs.append(arm.vector("q"))
+        t += h
+    arm.close()
+    ctrl.close()
+    return np.array(qs)
+
+
+def test_fmpys_ssp_simulation_runs_the_ssp_in_its_order_bitwise(systems, tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+
+    ssp, stop, h = systems["rr"], 0.5, 2e-3
+    params = ParameterSet(parameters=[
+        Parameter(name=f"{comp}.{p.name}", type=p.type, value=p.value)
+        for comp in ("arm", "controller") for p in read_ssv(str(ssp), resource=f"resources/{comp}.ssv").parameters
+    ])  # fmt: skip
+    res = simulate_ssp(str(ssp), stop_time=stop, step_size=h, parameter_set=params)
+    q = np.column_stack([res["arm.q[1]"], res["arm.q[2]"]])
+    np.testing.assert_array_equal(q, fmpy_order(ssp, tmp_path, stop, h))
+    assert math.isclose(res["time"][1] - res["time"][0], h)
+
+
+def test_bad_ssp_archives_get_clear_errors(systems, tmp_path):
+    good = systems["rr"]
+
+    def rewrite(name: str, change) -> Path:  # type: ignore[no-untyped-def]
+        out = tmp_path / name
+        with zipfile.ZipFile(good) as zin, zipfile.ZipFile(out, "w") as zout:
+            for item in zin.infolist():
+                data = change(item.filename, zin.read(item))
+                if data is not None:
+                    zout.writestr(item, data)
+        return out
+
+    missing = rewrite("missing.ssp", lambda f, d: None if f == "resources/controller.fmu" else d)
+    with pytest.raises(SSPError, match=r"component 'controller': its FMU 'resources/controller.fmu' is missing"):
+        read_system(missing)
+    unknown = rewrite("unknown.ssp", lambda f, d: d.replace(b'endConnector="tau[2]"', b'endConnector="torque[2]"')
+                      if f == "SystemStructure.ssd" else d)  # fmt: skip
+    with pytest.raises(SSPError, match=r"connection controller\.tau\[2\] -> arm\.torque\[2\]: arm has no variable"):
+        read_system(unknown)
+    backwards = rewrite("backwards.ssp", lambda f, d: d.replace(b'startConnector="tau[1]"', b'startConnector="q[1]"')
+                        if f == "SystemStructure.ssd" else d)  # fmt: skip
+    with pytest.raises(SSPError, match=r"controller\.q\[1\] is an input, not an output"):
+        read_system(backwards)
+    with pytest.raises(SSPError, match="not an SSP archive"):
+        (tmp_path / "junk.ssp").write_bytes(b"junk")
+        read_system(tmp_path / "junk.ssp")
