@@ -238,7 +238,8 @@ def rr_with_elbow_stop(lower: float, upper: float, e: float) -> Robot:
 
 def reference_with_impacts(q0, qd0, upper: float, e: float, t_end: float):
     """The RR arm's motion with its elbow stop, independently: the lecture's M, V, G integrated by scipy, and
-    at each impact qd+ = qd- + M^-1 e2 p with p from qd+_2 = -e qd-_2 (impulse-momentum, M dqd = e2 p)."""
+    at each impact qd+ = qd- + M^-1 e2 p with p from qd+_2 = -e qd-_2 (impulse-momentum, M dqd = e2 p).
+    Returns the state at t_end and the impacts (t, qd-, qd+, the effective kinetic energy qd-_2^2 / 2 (M^-1)_22)."""
 
     def f(t, x):
         M, V, Gv = rr_mvg(x[:2], x[2:], **RR)
@@ -249,10 +250,10 @@ def reference_with_impacts(q0, qd0, upper: float, e: float, t_end: float):
 
     hit.terminal, hit.direction = True, 1.0
     t, x, events = 0.0, np.array([*q0, *qd0], dtype=float), []
-    while t < t_end:
-        sol = solve_ivp(f, (t, t_end), x, method="DOP853", rtol=1e-13, atol=1e-13, events=hit, dense_output=True)
+    while True:
+        sol = solve_ivp(f, (t, t_end), x, method="DOP853", rtol=1e-13, atol=1e-13, events=hit)
         if sol.status != 1:
-            return sol, events
+            return sol.y[:, -1], events
         t, x = float(sol.t_events[0][0]), sol.y_events[0][0].copy()
         M, _, _ = rr_mvg(x[:2], x[2:], **RR)
         Minv = np.linalg.inv(M)
@@ -260,7 +261,6 @@ def reference_with_impacts(q0, qd0, upper: float, e: float, t_end: float):
         events.append((t, x[2:].copy(), x[2:] + Minv[:, 1] * p, 0.5 * x[3] ** 2 / Minv[1, 1]))
         x[2:] = x[2:] + Minv[:, 1] * p
         x[1] = upper
-    return None, events
 
 
 @pytest.mark.parametrize("e", [0.5, 1.0])
@@ -276,34 +276,11 @@ def test_elbow_impact_matches_the_impulse_momentum_equations(tmp_path, e):
     assert abs(hits[0][3] - qd_minus[1]) < 1e-8 and abs(hits[0][4] - qd_plus[1]) < 1e-12 + 1e-9 * abs(qd_plus[1])
     # the shoulder's velocity jumped through M: compare the whole state after the impact
     k = np.searchsorted(t, t_ref) + 20  # 20 steps after it
-    ref = reference_from(q0, qd0, upper, e, t[k])
+    ref, _ = reference_with_impacts(q0, qd0, upper, e, t[k])
     np.testing.assert_allclose(out["q"][k], ref[:2], atol=1e-8)
     np.testing.assert_allclose(out["qd"][k], ref[2:], atol=1e-7)
     assert out["q"][:, 1].max() <= upper
     r.close()
-
-
-def reference_from(q0, qd0, upper: float, e: float, t_end: float) -> np.ndarray:
-    """The reference state at t_end (impacts applied)."""
-
-    def f(t, x):
-        M, V, Gv = rr_mvg(x[:2], x[2:], **RR)
-        return [*x[2:], *np.linalg.solve(M, -V - Gv)]
-
-    def hit(t, x):
-        return x[1] - upper
-
-    hit.terminal, hit.direction = True, 1.0
-    t, x = 0.0, np.array([*q0, *qd0], dtype=float)
-    while True:
-        sol = solve_ivp(f, (t, t_end), x, method="DOP853", rtol=1e-13, atol=1e-13, events=hit)
-        if sol.status != 1:
-            return sol.y[:, -1]
-        t, x = float(sol.t_events[0][0]), sol.y_events[0][0].copy()
-        M, _, _ = rr_mvg(x[:2], x[2:], **RR)
-        Minv = np.linalg.inv(M)
-        x[2:] = x[2:] + Minv[:, 1] * (-(1 + e) * x[3] / Minv[1, 1])
-        x[1] = upper
 
 
 @pytest.mark.parametrize("version", [2, 3])

@@ -62,6 +62,20 @@ static int vec(builder *b, const char *base, double *p, int k, var_causality c, 
     return 0;
 }
 
+/* The payload and the tool frame, in the arm's and the controller's tables alike. */
+static int tool_parameters(builder *b)
+{
+    manip_model *m = b->fi->model;
+    if (!PAR("payload_mass", &m->payload_mass, "kg", "point-mass payload at payload_com")) return -1;
+    if (vec(b, "payload_com", m->payload_com, 3, CA_PARAMETER, VA_FIXED, "m", "payload position in the tool frame",
+            G_NONE))
+        return -1;
+    if (vec(b, "tool_xyz", m->tool_xyz, 3, CA_PARAMETER, VA_FIXED, "m", "tool frame origin in link frame n", G_NONE))
+        return -1;
+    return vec(b, "tool_rpy", m->tool_rpy, 3, CA_PARAMETER, VA_FIXED, "rad",
+               "tool frame orientation in link frame n (URDF roll pitch yaw)", G_NONE);
+}
+
 /* The robot's links and joints (friction too, for the arm; a controller's model has none): the same names
  * in the arm FMU and in the controller FMU, so that one set of values parameterizes both. */
 static int robot_parameters(builder *b, int with_friction)
@@ -205,13 +219,7 @@ int fmu_build_variables(fmu_instance *fi)
     x->min = 0; x->max = 1;
     CHECK(x = PAR("max_step", &fi->max_step, "s", "largest internal CVODE step (0: no limit)"));
     x->min = 0;
-    CHECK(PAR("payload_mass", &m->payload_mass, "kg", "point-mass payload at payload_com"));
-    CHECK(!vec(b, "payload_com", m->payload_com, 3, CA_PARAMETER, VA_FIXED, "m", "payload position in the tool frame",
-               G_NONE));
-    CHECK(!vec(b, "tool_xyz", m->tool_xyz, 3, CA_PARAMETER, VA_FIXED, "m", "tool frame origin in link frame n",
-               G_NONE));
-    CHECK(!vec(b, "tool_rpy", m->tool_rpy, 3, CA_PARAMETER, VA_FIXED, "rad",
-               "tool frame orientation in link frame n (URDF roll pitch yaw)", G_NONE));
+    CHECK(!tool_parameters(b));
     CHECK(!robot_parameters(b, 1));
     /* Hard stops (joint_limits.c): after every earlier variable, whose value references they leave as they were. */
     for (int i = 0; i < n; ++i) {
@@ -331,13 +339,7 @@ int fmu_controller_variables(fmu_instance *fi)
     x->min = 0.0;
     CHECK(!vec(b, "gravity", m->gravity, 3, CA_PARAMETER, VA_FIXED, "m/s2", "gravity vector, base coordinates",
                G_NONE));
-    CHECK(PAR("payload_mass", &m->payload_mass, "kg", "point-mass payload at payload_com"));
-    CHECK(!vec(b, "payload_com", m->payload_com, 3, CA_PARAMETER, VA_FIXED, "m", "payload position in the tool frame",
-               G_NONE));
-    CHECK(!vec(b, "tool_xyz", m->tool_xyz, 3, CA_PARAMETER, VA_FIXED, "m", "tool frame origin in link frame n",
-               G_NONE));
-    CHECK(!vec(b, "tool_rpy", m->tool_rpy, 3, CA_PARAMETER, VA_FIXED, "rad",
-               "tool frame orientation in link frame n (URDF roll pitch yaw)", G_NONE));
+    CHECK(!tool_parameters(b));
     CHECK(!robot_parameters(b, 0));
     fi->nvars = b->count;
     return 0;
