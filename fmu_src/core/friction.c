@@ -59,26 +59,11 @@ int manip_friction_torques(manip_model *m, int kind, const double *qd, double *t
 
 /* The partitioned equations  M_FF qdd_F = (tau - V - G - tau_f)_F,  qdd_S = 0,
  * tau_f_S = (tau - V - G)_S - M_SF qdd_F  are one pass of ABA with the stuck joints
- * locked: the sliding joints get their friction-reduced torque, and each stuck
- * joint's friction is the applied torque less the torque that holds it. */
+ * locked: the solve with joints stuck or on their stops (joint_limits.c), none on a stop. */
 int manip_stick_slip_solve(manip_model *m, const double *q, const double *qd, const double *tau, const int *stuck,
                            const double *dir, double *qdd, double *tau_f)
 {
-    int rc = manip_check_ready(m, tau, m->n, "tau");
-    if (rc) return rc;
-    const int n = m->n;
-    double *tnet = work_S(m), *hold = tnet + n; /* aba uses work_A */
-    for (int i = 0; i < n; ++i) {
-        tnet[i] = tau[i];
-        if (!stuck[i]) {
-            tau_f[i] = manip_friction_mode(&m->joint[i].friction, qd[i], dir ? dir[i] : 0.0);
-            tnet[i] -= tau_f[i];
-        }
-    }
-    if ((rc = manip_aba_locked(m, q, qd, tnet, stuck, qdd, hold))) return rc;
-    for (int i = 0; i < n; ++i)
-        if (stuck[i]) tau_f[i] = tau[i] - hold[i];
-    return MANIP_OK;
+    return manip_constrained_solve(m, q, qd, tau, MANIP_FRICTION_STICK_SLIP, stuck, NULL, dir, qdd, tau_f, NULL);
 }
 
 void manip_stick_slip_indicators(const manip_model *m, const int *stuck, const double *dir, const double *qd,

@@ -287,7 +287,7 @@ class Runner:
     def at_limit(self) -> np.ndarray:
         """The at_limit[i] outputs: -1 on the lower stop, 0 free, +1 on the upper stop."""
         fn = self.fmu.getInteger if self.version == 2 else self.fmu.getInt32
-        return np.array(fn(self.vrs(f"at_limit[{i + 1}]" for i in range(self.n))), dtype=int)
+        return np.array(fn(self._at_limit_vr) if self._at_limit_vr else [0] * self.n, dtype=int)
 
     # ---- life cycle ---------------------------------------------------------------
     def initialize(self, tolerance: float | None = None, start_time: float = 0.0, **params: float | str) -> None:
