@@ -3,6 +3,7 @@ one run: 10 s of the RR arm and of the Panda at 1 ms, best of REPEATS, real-time
 
   libcosim          CosimExecution.from_ssp_file + simulate_until (libcosimpy: C++ master, FMI 2)
   harness, 2 FMUs   the same two FMUs through harness.fmu.runner (FMPy), libcosim's order (tests/test_ssp.py)
+  manip simulate SYSTEM.ssp   the same, through the harness's session, logged to MCAP (with /controller)
   harness, --input ct   `manip simulate ROBOT --input ct` without a log: the controller in Python (numpy)
 
     python bench/ssp_system.py [--stop 10]
@@ -24,6 +25,7 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level  # noqa: E40
 
 from harness.robots.presets import panda, rr  # noqa: E402
 from harness.ssp import System, write_ssp  # noqa: E402
+from harness.ssp_simulate import simulate_system  # noqa: E402
 from tests.test_ssp import libcosim_order  # noqa: E402
 
 REPEATS, STEP_NS = 3, 1_000_000
@@ -62,13 +64,19 @@ def main() -> int:
             def ours(ssp: Path = ssp) -> None:
                 libcosim_order(ssp, Path(tempfile.mkdtemp()))
 
+            def logged(ssp: Path = ssp, tmp: str = tmp) -> None:
+                simulate_system(ssp, Path(tmp) / "system.mcap", 1e-3, args.stop)
+
             def ct(name: str = name, tmp: str = tmp) -> None:
                 simulate(name, args.stop, 1e-3, "ct", Path(tmp) / "ct.mcap", quiet=True, log=False)
 
-            lc, ours_s, ct_s = best(cosim), best(ours), best(ct)
-        for label, wall in (("libcosim (SSP)", lc), ("harness, 2 FMUs (FMPy)", ours_s), ("harness, --input ct", ct_s)):
+            lc, ours_s, log_s, ct_s = best(cosim), best(ours), best(logged), best(ct)
+        rows = (("libcosim (SSP)", lc), ("harness, 2 FMUs (FMPy)", ours_s), ("manip simulate SYSTEM.ssp", log_s),
+                ("harness, --input ct", ct_s))  # fmt: skip
+        for label, wall in rows:
             print(f"{name + ': ' + label:40s} {wall:9.3f} {args.stop / wall:12.0f}")
-        print(f"    wall time over libcosim's: harness 2 FMUs {ours_s / lc:.2f}x, --input ct {ct_s / lc:.2f}x")
+        print(f"    wall time over libcosim's: harness 2 FMUs {ours_s / lc:.2f}x, manip simulate SYSTEM.ssp "
+              f"{log_s / lc:.2f}x, --input ct {ct_s / lc:.2f}x")
     return 0
 
 

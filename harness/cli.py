@@ -243,6 +243,12 @@ def cmd_ssp(args: argparse.Namespace) -> int:
 def cmd_simulate(args: argparse.Namespace) -> int:
     import numpy as np
 
+    if args.robot.endswith(".ssp"):
+        return _simulate_system(args)
+    if args.coupling is not None:
+        raise ValueError("--coupling is for an SSP (manip simulate SYSTEM.ssp)")
+    args.stop_time = 2.0 if args.stop_time is None else args.stop_time
+    args.input = "zero" if args.input is None else args.input
     _check_grid(args.stop_time, args.step)
     sets = _sets(args.set)
     if args.params:
@@ -277,6 +283,31 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             f"{res.out}: {res.steps} steps in {res.wall:.2f} s, {res.events} friction events, "
             f"{res.limit_events} stop events, q = {np.round(res.q, 6)}"
         )
+    return 0
+
+
+def _simulate_system(args: argparse.Namespace) -> int:
+    """`manip simulate SYSTEM.ssp`: the arm and its controller of an SSP (harness.ssp_simulate)."""
+    from pathlib import Path
+
+    import numpy as np
+
+    from .ssp_simulate import simulate_system
+
+    if args.input is not None or args.params or args.plot or args.fmi != 2:
+        raise ValueError("an SSP brings its own controller and FMUs: --input, --params, --plot and --fmi are "
+                         "for a robot")  # fmt: skip
+    if not Path(args.robot).is_file():
+        raise ValueError(f"SSP {args.robot!r} does not exist")
+    if args.stop_time is not None:
+        _check_grid(args.stop_time, args.step)
+    _writable(args.out, "--out")
+    res = simulate_system(args.robot, args.out, args.step, args.stop_time, args.coupling or "jacobi",
+                          _sets(args.set), args.tolerance, args.quiet, ["manip", *args.argv],
+                          args.pose_rate)  # fmt: skip
+    if not args.quiet:
+        print(f"{res.out}: {res.steps} steps in {res.wall:.2f} s, {res.events} friction events, "
+              f"{res.limit_events} stop events, q = {np.round(res.q, 6)}")  # fmt: skip
     return 0
 
 
@@ -480,14 +511,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a parameter value in the SSP: arm.link[2].mass=1.5, controller.kp[1]=200")  # fmt: skip
     sp.set_defaults(func=cmd_ssp)
     s = sub.add_parser("simulate", help="simulate a robot's FMU through FMPy and log the run to MCAP")
-    s.add_argument("robot", nargs="?", default="rr", help="preset, .urdf, DH table or .fmu (default: rr)")
-    s.add_argument("--stop-time", type=_positive(), default=2.0,
-                   help="seconds, > 0 and a whole number of steps (default 2)")
+    s.add_argument("robot", nargs="?", default="rr",
+                   help="preset, .urdf, DH table or .fmu (default: rr), or an SSP of an arm and its controller "
+                   "(`manip ssp`)")  # fmt: skip
+    s.add_argument("--stop-time", type=_positive(), default=None,
+                   help="seconds, > 0 and a whole number of steps (default 2; an SSP's: its default experiment's)")
     s.add_argument("--step", type=_positive(), default=1e-3,
                    help="communication step in s, > 0 and at most the stop time (default 1e-3)")
     s.add_argument(
         "--input",
-        default="zero",
+        default=None,
         help="input profile: zero, constant:V, step:T:V, sine:A[:F[:P]], "
         "chirp:A:F0:F1[:T], a .csv file, pd:TARGET[:KP[:KD]], ct[:A[:F[:KP[:KD]]]] (harness/profiles.py)",
     )
@@ -504,6 +537,8 @@ def build_parser() -> argparse.ArgumentParser:
         "the other channels log every step",
     )
     s.add_argument("--plot", help="write a PNG of q, qd, tau and friction")
+    s.add_argument("--coupling", choices=("jacobi", "gauss-seidel"),
+                   help="an SSP's coupling order: jacobi (libcosim's, the default) or gauss-seidel (--input ct's)")
     s.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     s.set_defaults(func=cmd_simulate)
     r = sub.add_parser("replay", help="replay a log's torques (ours, or a ROS 2 bag's JointState efforts)")

@@ -149,6 +149,11 @@ def apply_sets(robot: Robot, sets: dict[str, float]) -> Robot:
 TauSource = Callable[[int, float, np.ndarray, np.ndarray], np.ndarray]
 
 
+def t_ns(k: int, step: float) -> int:
+    """The k-th communication point in integer ns (the log's time stamps; libcosim's clock)."""
+    return k * round(step * 1e9)
+
+
 class Session:
     """One FMU instance, reused run after run (reset in between), as batch workers use it."""
 
@@ -185,13 +190,18 @@ class Session:
         quiet: bool = True,
         on_step: Callable[[int, np.ndarray], None] | None = None,
         summary: bool = False,
+        in_init: Callable[[], None] | None = None,
+        ns_grid: bool = False,
     ) -> Result:
         """Initialize with ``sets`` and run ``steps`` steps; tau_source(k, t_k, q, qd) gives the torque held
         over [t_k, t_k + h]. Logged: the state at every t_k with the torque applied from t_k (ZOH). With a
         writer the outputs are read into its rows and the torque set from there; ``vals`` (also what
         ``on_step`` gets) is then a view that the writer reuses later: copy what you keep. ``summary``:
         also track max |qdd| and integrate the input work and the friction loss, per step in Python (batch
-        summaries); otherwise Python adds nothing per step but the FMI calls, the input and the log."""
+        summaries); otherwise Python adds nothing per step but the FMI calls, the input and the log.
+        ``in_init`` runs in the FMU's initialization mode, after ``sets`` (a master's initial exchange).
+        ``ns_grid``: libcosim's time, communication points t_k = (k h in integer ns) / 1e9 and steps of
+        t_k+1 - t_k; otherwise t_k is the running sum of h (FMPy's)."""
         r, n, read_outputs, read_into = self.runner, self.n, self.read_outputs, self.read_outputs_into
         read_limits = self.read_limits_into if writer is not None and writer.limits else None
         t0 = time.perf_counter()
@@ -199,7 +209,7 @@ class Session:
             r.reset()
         self.used = True
         r.log.clear()  # the last run's messages: a batch worker's instance lives for thousands of runs
-        r.initialize(tolerance=tolerance, **sets)
+        r.initialize(tolerance=tolerance, in_init=in_init, **sets)
         vals = writer.read_outputs(read_into, read_limits) if writer else read_outputs()
         n_log = len(r.log)
         energy0 = float(vals[4 * n + 7] + vals[4 * n + 8])
@@ -222,7 +232,11 @@ class Session:
                     r.set_tau_at(writer.commit(round(t * 1e9), tau))
                 else:
                     r.set_tau(tau)
-                r.step(step)
+                if ns_grid:
+                    r.time = t_ns(k, step) / 1e9
+                    r.step(t_ns(k + 1, step) / 1e9 - r.time)
+                else:
+                    r.step(step)
                 vals = writer.read_outputs(read_into, read_limits) if writer else read_outputs()
                 if summary:  # Python floats: cheaper than numpy reductions on n values
                     vl = vals.tolist()

@@ -21,6 +21,7 @@ import tempfile
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 from .fmu.build import CONTROLLERS, BuildError, build_fmu
@@ -161,10 +162,52 @@ class Connection:
     end: tuple[str, str]
 
 
+@dataclass
+class Package:
+    """An SSP archive opened into a directory: each component's FMU there, its parameter values (from its
+    parameter bindings), the checked connections and the default experiment."""
+
+    sources: dict[str, str]  # component -> archive path of its FMU
+    fmus: dict[str, Path]  # component -> the FMU, extracted
+    values: dict[str, dict[str, float | int | bool | str]]  # component -> parameter name -> value
+    connections: list[Connection]
+    start_time: float = 0.0
+    stop_time: float | None = None
+
+
 def read_system(path: str | Path) -> tuple[dict[str, str], list[Connection]]:
-    """An SSP's components ({name: archive path of its FMU}) and connections, checked: the archive and its
-    SystemStructure.ssd read, every component's FMU is in the archive, and every connection joins an output
-    of its start component to an input of its end component by variable names those FMUs have."""
+    """An SSP's components ({name: archive path of its FMU}) and connections, checked as ``open_system``."""
+    with tempfile.TemporaryDirectory() as tmp:
+        pkg = open_system(path, Path(tmp))
+    return pkg.sources, pkg.connections
+
+
+_SSV_TYPES = {"Real": float, "Integer": int, "Boolean": lambda v: v.strip() in ("true", "1"), "String": str,
+              "Enumeration": str}  # fmt: skip
+
+
+def _parameter_set(root: Any, where: str) -> dict[str, float | int | bool | str]:
+    """The values of an ssv:ParameterSet element (ssv:Real, Integer, Boolean, String, Enumeration)."""
+    ssv = f"{{{NS['ssv']}}}"
+    out: dict[str, float | int | bool | str] = {}
+    for p in root.iter(f"{ssv}Parameter"):
+        name = p.get("name", "")
+        typed = next(iter(p), None)
+        kind = typed.tag.removeprefix(ssv) if typed is not None else ""
+        if kind not in _SSV_TYPES or typed is None or typed.get("value") is None:
+            raise SSPError(f"{where}: parameter {name!r} has no ssv:Real, Integer, Boolean, String or Enumeration")
+        try:
+            out[name] = _SSV_TYPES[kind](typed.get("value"))
+        except ValueError:
+            raise SSPError(f"{where}: parameter {name!r}: {typed.get('value')!r} is not an ssv:{kind}") from None
+    return out
+
+
+def open_system(path: str | Path, into: Path) -> Package:
+    """Open an SSP into the directory ``into``, checked: the archive and its SystemStructure.ssd read, every
+    component's FMU and parameter set is in the archive, every parameter names a variable of its component,
+    and every connection joins an output of its start component to an input of its end component by
+    variable names those FMUs have."""
     from defusedxml import ElementTree as SafeET
     from fmpy import read_model_description
 
@@ -173,42 +216,73 @@ def read_system(path: str | Path) -> tuple[dict[str, str], list[Connection]]:
         z = zipfile.ZipFile(path)
     except (OSError, zipfile.BadZipFile) as e:
         raise SSPError(f"{path}: not an SSP archive ({e})") from None
-    with z, tempfile.TemporaryDirectory() as tmp:
+
+    def xml(member: str) -> Any:
+        try:
+            return SafeET.fromstring(z.read(member))
+        except SafeET.ParseError as e:
+            raise SSPError(f"{path}: {member}: {e}") from None
+
+    with z:
         names = set(z.namelist())
         if "SystemStructure.ssd" not in names:
             raise SSPError(f"{path}: no SystemStructure.ssd")
-        try:
-            root = SafeET.fromstring(z.read("SystemStructure.ssd"))
-        except SafeET.ParseError as e:
-            raise SSPError(f"{path}: SystemStructure.ssd: {e}") from None
+        root = xml("SystemStructure.ssd")
         ssd = f"{{{NS['ssd']}}}"
         system = root.find(f"{ssd}System")
         if system is None:
             raise SSPError(f"{path}: SystemStructure.ssd has no ssd:System")
-        components: dict[str, str] = {}
+        pkg = Package({}, {}, {}, [])
         variables: dict[str, dict[str, str]] = {}
         for comp in system.iter(f"{ssd}Component"):
             name, source = comp.get("name", ""), comp.get("source", "")
             if source not in names:
                 raise SSPError(f"{path}: component {name!r}: its FMU {source!r} is missing from the archive")
-            fmu = Path(tmp) / f"{name}.fmu"
+            fmu = into / str(len(pkg.fmus)) / Path(source).name  # a folder per component: names may repeat
+            fmu.parent.mkdir()
             fmu.write_bytes(z.read(source))
             try:
                 md = read_model_description(str(fmu))
             except Exception as e:  # FMPy raises bare Exceptions
                 raise SSPError(f"{path}: component {name!r}: {source} is not an FMU ({e})") from None
-            components[name] = source
+            pkg.sources[name], pkg.fmus[name] = source, fmu
             variables[name] = {v.name: v.causality for v in md.modelVariables}
-        connections = []
+            values: dict[str, float | int | bool | str] = {}
+            for b in comp.iter(f"{ssd}ParameterBinding"):
+                where = f"component {name!r}: parameter binding"
+                if b.get("prefix"):
+                    raise SSPError(f"{path}: {where}: prefix={b.get('prefix')!r} is not supported")
+                src = b.get("source")
+                if src is None:  # inline: ssd:ParameterValues/ssv:ParameterSet
+                    values |= _parameter_set(b, f"{path}: {where}")
+                elif src not in names:
+                    raise SSPError(f"{path}: {where}: {src!r} is missing from the archive")
+                else:
+                    values |= _parameter_set(xml(src), f"{path}: {src}")
+            unknown = [k for k in values if k not in variables[name]]
+            if unknown:
+                raise SSPError(f"{path}: component {name!r} has no variable {unknown[0]!r} (in its parameter values)")
+            pkg.values[name] = values
         for c in system.iter(f"{ssd}Connection"):
             a, ac, b, bc = (c.get(k, "") for k in ("startElement", "startConnector", "endElement", "endConnector"))
             what = f"connection {a}.{ac} -> {b}.{bc}"
-            for comp, var, want in ((a, ac, "output"), (b, bc, "input")):
-                if comp not in variables:
-                    raise SSPError(f"{path}: {what}: no component {comp!r}")
-                if var not in variables[comp]:
-                    raise SSPError(f"{path}: {what}: {comp} has no variable {var!r}")
-                if variables[comp][var] != want:
-                    raise SSPError(f"{path}: {what}: {comp}.{var} is an {variables[comp][var]}, not an {want}")
-            connections.append(Connection((a, ac), (b, bc)))
-    return components, connections
+            for comp_name, var, want in ((a, ac, "output"), (b, bc, "input")):
+                if comp_name not in variables:
+                    raise SSPError(f"{path}: {what}: no component {comp_name!r}")
+                if var not in variables[comp_name]:
+                    raise SSPError(f"{path}: {what}: {comp_name} has no variable {var!r}")
+                if variables[comp_name][var] != want:
+                    raise SSPError(
+                        f"{path}: {what}: {comp_name}.{var} is an {variables[comp_name][var]}, not an {want}"
+                    )
+            if any(other.end == (b, bc) for other in pkg.connections):
+                raise SSPError(f"{path}: {what}: {b}.{bc} is connected twice (an input takes one connection)")
+            pkg.connections.append(Connection((a, ac), (b, bc)))
+        de = root.find(f"{ssd}DefaultExperiment")
+        if de is not None:
+            try:
+                pkg.start_time = float(de.get("startTime", "0"))
+                pkg.stop_time = float(de.get("stopTime")) if de.get("stopTime") is not None else None
+            except ValueError:
+                raise SSPError(f"{path}: ssd:DefaultExperiment: its times are not numbers") from None
+    return pkg

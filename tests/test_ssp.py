@@ -11,6 +11,8 @@ but its connectors start at 0 (the arm's first step has tau = 0) and its time is
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import zipfile
 from pathlib import Path
 
@@ -208,3 +210,107 @@ def test_bad_ssp_archives_get_clear_errors(systems, tmp_path):
     with pytest.raises(SSPError, match="not an SSP archive"):
         (tmp_path / "junk.ssp").write_bytes(b"junk")
         read_system(tmp_path / "junk.ssp")
+
+
+def run_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "harness.cli", *args], capture_output=True, text=True)
+
+
+def test_manip_simulate_runs_the_ssp_in_libcosims_order(systems, tmp_path):
+    """`manip simulate SYSTEM.ssp` (Jacobi, each output held one step) against libcosim's run of the same
+    archive: q and the controller's tau at every point to 1e-9; /controller carries what the controller
+    read (the arm's state one step old), its reference (the closed form) and its tau."""
+    from harness.log.load import load
+
+    ssp, h = systems["puma560"], STEP_NS / 1e9
+    out = tmp_path / "system.mcap"
+    p = run_cli("simulate", str(ssp), "--out", str(out), "--step", repr(h), "--stop-time", repr(STEPS * h), "--quiet")
+    assert p.returncode == 0, p.stderr
+    q_lc, tau_lc = libcosim_run(ssp)
+    run = load(out)
+    assert run.metadata["manip"]["coupling"] == "jacobi" and run.metadata["manip"]["robot"] == "puma560"
+    q = run.array("/joint_states", "q")
+    np.testing.assert_allclose(q[1:], q_lc, rtol=0, atol=1e-9)
+    ctrl = run.frames["/controller"]
+    assert len(ctrl) == STEPS
+    tau = run.array("/controller", "tau")
+    np.testing.assert_allclose(tau[1:], tau_lc[:-1], rtol=0, atol=1e-9 * np.abs(tau_lc).max())
+    np.testing.assert_array_equal(run.array("/input/tau", "tau")[:STEPS], tau)  # what the arm applied
+    np.testing.assert_array_equal(run.array("/controller", "q")[2:], q[1 : STEPS - 1])  # one step old
+    robot = puma560()
+    traj = trajectory(np.array(robot.start_q), np.full(robot.n, 0.3), 0.25)
+    t = np.arange(STEPS) * h
+    np.testing.assert_allclose(run.array("/controller", "q_ref"), [traj(tk)[0] for tk in t], rtol=0, atol=1e-12)
+
+
+def test_manip_simulate_of_the_ssp_in_gauss_seidel_order_is_the_harness_ct_run(tmp_path):
+    """--coupling gauss-seidel: the controller reads the arm's state at t_k, as `manip simulate rr --input ct`
+    (the controller in Python, the same gains): q to 1e-9 over 2 s."""
+    from harness.log.load import load
+
+    ssp = write_ssp(System(rr(), kp=400.0, amplitude=0.3, frequency=0.25), tmp_path / "rr.ssp")
+    for args, name in ((["--coupling", "gauss-seidel"], "gs"), (["--input", "ct:0.3:0.25:400"], "ct")):
+        target = str(ssp) if name == "gs" else "rr"
+        p = run_cli("simulate", target, *args, "--step", "0.002", "--out", str(tmp_path / f"{name}.mcap"), "--quiet")
+        assert p.returncode == 0, p.stderr
+    q_gs, q_ct = (load(tmp_path / f"{name}.mcap").array("/joint_states", "q") for name in ("gs", "ct"))
+    assert q_gs.shape == (1001, 2)
+    np.testing.assert_allclose(q_gs, q_ct, rtol=0, atol=1e-9)
+
+
+def test_manip_simulate_refuses_bad_systems_with_clear_errors(systems, tmp_path):
+    good = systems["rr"]
+    cases = [
+        (["simulate", str(tmp_path / "none.ssp")], "does not exist"),
+        (["simulate", str(good), "--input", "ct"], "an SSP brings its own controller"),
+        (["simulate", str(good), "--set", "link[1].mass=2"], "must be arm.NAME=VALUE or controller.NAME=VALUE"),
+        (["simulate", str(good), "--set", "controller.kq[1]=2"], "no variable 'kq[1]'"),
+        (["simulate", "rr", "--coupling", "jacobi"], "--coupling is for an SSP"),
+        (["simulate", str(good), "--coupling", "seidel"], "invalid choice: 'seidel'"),
+    ]
+    for args, message in cases:
+        p = run_cli(*args, "--out", str(tmp_path / "x.mcap"), "--quiet")
+        assert p.returncode == 2 and message in p.stderr, (args, p.stderr)
+        assert "Traceback" not in p.stderr
+    # a connection into an arm input the harness does not drive, and a system without a controller
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(tmp_path / "odd.ssp", "w") as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "SystemStructure.ssd":
+                data = data.replace(b'arm" endConnector="tau[2]"', b'arm" endConnector="tau[1]"')
+            zout.writestr(item, data)
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(tmp_path / "alone.ssp", "w") as zout:
+        # two arms (read before writestr changes the entries' offsets)
+        arm = {f"resources/controller.{x}": zin.read(f"resources/arm.{x}") for x in ("fmu", "ssv")}
+        for item in zin.infolist():
+            data = arm.get(item.filename) or zin.read(item)
+            if item.filename == "SystemStructure.ssd":
+                head, rest = data.split(b"<ssd:Connections>")
+                data = head + b"<ssd:Connections/>" + rest.split(b"</ssd:Connections>")[1]
+            zout.writestr(item, data)
+    p = run_cli("simulate", str(tmp_path / "alone.ssp"), "--out", str(tmp_path / "y.mcap"))
+    assert p.returncode == 2 and "this one has 2 arm(s) and 0 controller(s)" in p.stderr, p.stderr
+    assert not (tmp_path / "y.mcap").exists()
+    p = run_cli("simulate", str(tmp_path / "odd.ssp"), "--out", str(tmp_path / "z.mcap"))
+    assert p.returncode == 2 and "arm.tau[1] is connected twice" in p.stderr
+    assert not (tmp_path / "z.mcap").exists(), p.stderr
+
+
+def test_a_long_ssp_run_logs_from_its_writer_process_as_in_the_foreground(systems, tmp_path, monkeypatch):
+    """Runs of BACKGROUND_STEPS or more write their log from a second process: the controller's messages,
+    logged between the arm's outputs and its torque at each point, must leave every row as the foreground
+    writer does (the same arrays, every row and channel)."""
+    import harness.ssp_simulate as ssp_simulate
+    from harness.log.load import load
+
+    logs = {}
+    for name, threshold in (("fg", 10**9), ("bg", 100)):
+        monkeypatch.setattr(ssp_simulate, "BACKGROUND_STEPS", threshold)
+        logs[name] = load(ssp_simulate.simulate_system(systems["rr"], tmp_path / f"{name}.mcap", 1e-3, 0.6).out)
+    channels = (("/joint_states", "q"), ("/joint_states", "tau"), ("/controller", "tau"), ("/controller", "q"))
+    for topic, field in channels:
+        a, b = (logs[k].array(topic, field) for k in ("fg", "bg"))
+        assert a.shape[0] >= 600
+        np.testing.assert_array_equal(a, b)
+    t = logs["bg"].t
+    assert len(t) == 601 and math.isclose(t[-1], 0.6) and np.all(np.diff(t) > 0)

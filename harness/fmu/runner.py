@@ -244,6 +244,9 @@ class Runner:
         else:
             self.fmu.setFloat64(vrs, values)
 
+    def set_real(self, vrs: Sequence[int], values: Sequence[float] | np.ndarray) -> None:
+        self._call(self._set_real, list(vrs), [float(v) for v in values])
+
     def get_real(self, vrs: Sequence[int]) -> list[float]:
         return self.fmu.getReal(vrs) if self.version == 2 else self.fmu.getFloat64(vrs)
 
@@ -290,13 +293,23 @@ class Runner:
         return np.array(fn(self._at_limit_vr) if self._at_limit_vr else [0] * self.n, dtype=int)
 
     # ---- life cycle ---------------------------------------------------------------
-    def initialize(self, tolerance: float | None = None, start_time: float = 0.0, **params: float | str) -> None:
+    def initialize(
+        self,
+        tolerance: float | None = None,
+        start_time: float = 0.0,
+        in_init: Callable[[], None] | None = None,
+        **params: float | str,
+    ) -> None:
+        """Initialization mode: the parameters ``params`` are set, then ``in_init`` runs (a master's
+        exchange of initial values), then the mode is left."""
         if self.version == 2:
             self._call(self.fmu.setupExperiment, tolerance, start_time)
             self._call(self.fmu.enterInitializationMode)
         else:
             self._call(self.fmu.enterInitializationMode, tolerance, start_time)
         self.set_values(params)
+        if in_init is not None:
+            in_init()
         self._call(self.fmu.exitInitializationMode)
         self.time = start_time
 

@@ -17,7 +17,7 @@ from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap.records import Channel
 
 from .read import LogError
-from .schemas import Energy, JointFriction, JointLimits, JointPower, JointTorques
+from .schemas import ControllerState, Energy, JointFriction, JointLimits, JointPower, JointTorques
 
 if TYPE_CHECKING:  # pandas only where logs are read: it is most of a simulating process's memory,
     import pandas as pd  # which the writer's fork copies the page tables of
@@ -36,6 +36,7 @@ PROTO = {
     "manip.Energy": Energy,
     "manip.JointPower": JointPower,
     "manip.JointLimits": JointLimits,
+    "manip.ControllerState": ControllerState,
 }
 
 

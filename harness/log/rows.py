@@ -35,7 +35,7 @@ from .writer import RunLog
 CLOSE_TIMEOUT = 60.0  # s: for the writer to finish the file once the simulation is done (it takes ms)
 WRITER_POLL = 0.5  # s: while waiting for a free slot, how often to check that the writer is alive
 
-Events = list[tuple[int, int, str]]  # (row in the block, t_ns, message); row -1: before the block's first
+Events = list[tuple[int, int, Any]]  # (row in the block, t_ns, message); row -1: before the block's first
 
 
 class Rows:
@@ -92,10 +92,19 @@ class Rows:
         """A friction event after the last committed row."""
         self._events.append((self._k - 1, t_ns, message))
 
+    def controller(self, t_ns: int, signals: dict[str, Sequence[float]]) -> None:
+        """A controller's signals at t_ns (harness.ssp_simulate), handed over with the block after the last
+        committed row, as the events are."""
+        self._events.append((self._k - 1, t_ns, ("controller", {k: list(map(float, v)) for k, v in signals.items()})))
+
     def flush(self) -> None:
-        """Hand over the committed rows of the current block (and its events) now."""
+        """Hand over the committed rows of the current block (and its events) now. The current row, whose
+        outputs may have been read already (a message logged between read_outputs and commit), moves to the
+        first row of the next block."""
         if self._k or self._events:
+            current = self._ring[self._slot, self._k].copy()
             self._next_block()
+            self._ring[self._slot, 0] = current
 
     def _next_block(self) -> None:
         # a flag change at the uncommitted row belongs to the next block, at its row 0
@@ -131,6 +140,7 @@ class ForegroundLog(Rows):
     def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
         self.flush()
         self.log.recorded(t_ns, q, qd, effort)
+
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.flush()
@@ -242,6 +252,7 @@ class BackgroundLog(Rows):
     def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
         self.flush()
         self._send(("recorded", t_ns, list(q), list(qd), list(effort)))
+
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.flush()

@@ -36,6 +36,16 @@ decodes them from it. Equivalent .proto:
       repeated double power = 3;         // tau_i qd_i
       repeated double friction_loss = 4; // tau_f_i qd_i
     }
+    message ControllerState {            // a controller FMU's signals at a communication point (SSP runs)
+      google.protobuf.Timestamp timestamp = 1;
+      repeated string name = 2;
+      repeated double q = 3;             // the measured state it read
+      repeated double qd = 4;
+      repeated double q_ref = 5;         // its reference
+      repeated double qd_ref = 6;
+      repeated double qdd_ref = 7;
+      repeated double tau = 8;           // its output, N m or N
+    }
 """
 
 from __future__ import annotations
@@ -75,6 +85,11 @@ FIELDS: dict[str, list[tuple[str, int, int]]] = {  # message -> (field, type, la
         ("power", F.TYPE_DOUBLE, F.LABEL_REPEATED),
         ("friction_loss", F.TYPE_DOUBLE, F.LABEL_REPEATED),
     ],
+    "ControllerState": [
+        ("timestamp", F.TYPE_MESSAGE, F.LABEL_OPTIONAL),
+        ("name", F.TYPE_STRING, F.LABEL_REPEATED),
+        *((k, F.TYPE_DOUBLE, F.LABEL_REPEATED) for k in ("q", "qd", "q_ref", "qd_ref", "qdd_ref", "tau")),
+    ],
 }
 
 
@@ -105,3 +120,4 @@ JointTorques = _CLASSES["JointTorques"]
 Energy = _CLASSES["Energy"]
 JointPower = _CLASSES["JointPower"]
 JointLimits = _CLASSES["JointLimits"]
+ControllerState = _CLASSES["ControllerState"]

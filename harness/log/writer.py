@@ -38,7 +38,7 @@ from foxglove_schemas_protobuf.Log_pb2 import Log
 from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from .schemas import Energy, JointFriction, JointLimits, JointPower, JointTorques
+from .schemas import ControllerState, Energy, JointFriction, JointLimits, JointPower, JointTorques
 from .templates import Template, varint5
 
 CHUNK_SIZE = 256 * 1024
@@ -219,15 +219,16 @@ class RunLog:
     def _json(self, topic: str, t_ns: int, msg: dict[str, Any]) -> None:
         self.ch[topic].log(json.dumps(msg).encode(), log_time=t_ns)
 
-    def log_block(self, block: np.ndarray, events: Sequence[tuple[int, int, str]] = ()) -> None:
+    def log_block(self, block: np.ndarray, events: Sequence[tuple[int, int, Any]] = ()) -> None:
         """Many communication points (rows laid out as in _templates, without the poses). ``events``:
-        (row, t_ns, message) friction events, each written after the messages of its row (row -1:
+        (row, t_ns, message) friction events and controller messages (``_pending``), each written after
+        the messages of its row (row -1:
         before the first row), so that the file keeps the order in which things happened."""
         n, rows = len(self.names), block.shape[0]
         pending = sorted(events, key=lambda e: e[0])
         e = 0
         while e < len(pending) and pending[e][0] < 0:
-            self.event(pending[e][1], pending[e][2])
+            self._pending(pending[e][1], pending[e][2])
             e += 1
         if rows:
             t_ns = block[:, 0].astype(np.int64)
@@ -261,13 +262,21 @@ class RunLog:
                     log_tf(tf[j], t, None)
                     log_tp(tp[j], t, None)
                 while e < len(pending) and pending[e][0] == k:
-                    self.event(pending[e][1], pending[e][2])
+                    self._pending(pending[e][1], pending[e][2])
                     e += 1
         for _, t_ev, message in pending[e:]:  # rows beyond the block: keep them anyway
-            self.event(t_ev, message)
+            self._pending(t_ev, message)
         self.seq += rows
         if self.seq // FLUSH_EVERY != (self.seq - rows) // FLUSH_EVERY:
             self.w.flush()
+
+    def _pending(self, t_ns: int, item: str | tuple[str, Any]) -> None:
+        """A message handed over with a block (harness.log.rows): a friction or stop event (its text), or
+        ("controller", signals)."""
+        if isinstance(item, str):
+            self.event(t_ns, item)
+        else:
+            self.controller(t_ns, item[1])
 
     def recorded(self, t_ns: int, q: Sequence[float], qd: Sequence[float], effort: Sequence[float]) -> None:
         """A recorded joint state beside the simulated one (replay)."""
@@ -277,17 +286,27 @@ class RunLog:
             msg.joints.add(name=name, position=a, velocity=b, effort=c)
         self.ch["/recorded/joint_states"].log(msg.SerializeToString(), log_time=t_ns)
 
+    def _channel(self, topic: str, cls: Any) -> None:
+        """A protobuf channel made on first use (those of some runs only)."""
+        if topic not in self.ch:
+            schema = foxglove.Schema(name=cls.DESCRIPTOR.full_name, encoding="protobuf",
+                                     data=build_file_descriptor_set(cls).SerializeToString())  # fmt: skip
+            self.ch[topic] = foxglove.Channel(topic, schema=schema, message_encoding="protobuf", context=self._ctx)
+
     def power(self, t_ns: int, power: Sequence[float], friction_loss: Sequence[float]) -> None:
         """Per-joint power and friction loss (inverse replay), on /inverse/power (made on first use)."""
-        if "/inverse/power" not in self.ch:
-            schema = foxglove.Schema(name=JointPower.DESCRIPTOR.full_name, encoding="protobuf",
-                                     data=build_file_descriptor_set(JointPower).SerializeToString())  # fmt: skip
-            self.ch["/inverse/power"] = foxglove.Channel(
-                "/inverse/power", schema=schema, message_encoding="protobuf", context=self._ctx
-            )
+        self._channel("/inverse/power", JointPower)
         msg = JointPower(name=self.names, power=list(power), friction_loss=list(friction_loss))
         msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
         self.ch["/inverse/power"].log(msg.SerializeToString(), log_time=t_ns)
+
+    def controller(self, t_ns: int, signals: dict[str, Sequence[float]]) -> None:
+        """A controller FMU's signals at t_ns (ControllerState: q, qd, q_ref, qd_ref, qdd_ref, tau), on
+        /controller (made on first use: SSP runs)."""
+        self._channel("/controller", ControllerState)
+        msg = ControllerState(name=self.names, **{k: list(v) for k, v in signals.items()})
+        msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 1_000_000_000)
+        self.ch["/controller"].log(msg.SerializeToString(), log_time=t_ns)
 
     def metadata(self, name: str, data: dict[str, str]) -> None:
         self.w.write_metadata(name, data)
