@@ -24,6 +24,8 @@ set(MANIP_CORE_SOURCES
   core/model.c
   core/kinematics.c
   core/rnea.c
+  core/rnea_derivatives.c
+  core/fd_derivatives.c
   core/crba.c
   core/coriolis_matrices.c
   core/aba.c

@@ -9,6 +9,7 @@ from __future__ import annotations
 import ctypes as C
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -123,6 +124,12 @@ def _load() -> C.CDLL:
         "manip_friction_torques": (C.c_int, [M, C.c_int, P, P]),
         "manip_stick_slip_solve": (C.c_int, [M, P, P, P, C.POINTER(C.c_int), P, P, P]),
         "manip_stick_slip_indicators": (None, [M, C.POINTER(C.c_int), P, P, P, P]),
+        "manip_rnea_derivatives": (C.c_int, [M, P, P, P, P, P]),
+        "manip_wrench_torque_derivative": (C.c_int, [M, P, P, P]),
+        "manip_fd_derivatives": (
+            C.c_int,
+            [M, P, P, P, P, C.c_int, C.POINTER(C.c_int), C.POINTER(C.c_int), P, P, P, P, P, P],
+        ),
         "manip_stick_slip_modes": (
             C.c_int,
             [M, P, P, P, C.POINTER(C.c_int), P, P, P, C.POINTER(C.c_int)],
@@ -248,6 +255,52 @@ class Dynamics:
         tau = np.zeros(self.n)
         self._check(self._lib.manip_rnea(self._m, _ptr(qv), _ptr(qdv), _ptr(qddv), gravity_scale, _ptr(tau)))
         return tau
+
+    def rnea_derivatives(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> tuple[Array, Array]:
+        """d tau / dq and d tau / dqd (n x n) of tau = RNEA(q, qd, qdd) (d tau / dqdd is the mass matrix)."""
+        qv, qdv, qddv = _vec(q, self.n, "q"), _vec(qd, self.n, "qd"), _vec(qdd, self.n, "qdd")
+        dq, dqd = np.zeros((self.n, self.n)), np.zeros((self.n, self.n))
+        self._check(self._lib.manip_rnea_derivatives(self._m, _ptr(qv), _ptr(qdv), _ptr(qddv), _ptr(dq), _ptr(dqd)))
+        return dq, dqd
+
+    def wrench_torque_derivative(self, q: ArrayLike, wrench: ArrayLike) -> Array:
+        """d (J^T w) / dq (n x n) for a tool wrench w = [f; n] fixed in the base frame."""
+        qv, wv = _vec(q, self.n, "q"), _vec(wrench, 6, "wrench")
+        out = np.zeros((self.n, self.n))
+        self._check(self._lib.manip_wrench_torque_derivative(self._m, _ptr(qv), _ptr(wv), _ptr(out)))
+        return out
+
+    def fd_derivatives(
+        self,
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
+        wrench: ArrayLike | None = None,
+        friction: str = "none",
+        stuck: ArrayLike | None = None,
+        at_limit: ArrayLike | None = None,
+        direction: ArrayLike | None = None,
+    ) -> tuple[Array, Array, Array, Array, Array]:
+        """qdd = FD(q, qd, tau + J^T w) in a friction mode (stuck and at_limit joints locked), and dqdd/dq,
+        dqdd/dqd, dqdd/dtau (n x n) and dqdd/dw (n x 6)."""
+        n = self.n
+        qv, qdv, tv = _vec(q, n, "q"), _vec(qd, n, "qd"), _vec(tau, n, "tau")
+        wv = None if wrench is None else _vec(wrench, 6, "wrench")
+        st = None if stuck is None else np.ascontiguousarray(stuck, dtype=np.intc)
+        al = None if at_limit is None else np.ascontiguousarray(at_limit, dtype=np.intc)
+        dv = None if direction is None else _vec(direction, n, "direction")
+        qdd, a, b, c, d = np.zeros(n), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, 6))
+
+        def ip(x: NDArray[np.intc] | None) -> Any:
+            return None if x is None else x.ctypes.data_as(C.POINTER(C.c_int))
+
+        self._check(
+            self._lib.manip_fd_derivatives(
+                self._m, _ptr(qv), _ptr(qdv), _ptr(tv), None if wv is None else _ptr(wv), FRICTION_MODEL[friction],
+                ip(st), ip(al), None if dv is None else _ptr(dv), _ptr(qdd), _ptr(a), _ptr(b), _ptr(c), _ptr(d),
+            )
+        )  # fmt: skip
+        return qdd, a, b, c, d
 
     def mass_matrix(self, q: ArrayLike) -> Array:
         qv = _vec(q, self.n, "q")

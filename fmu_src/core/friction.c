@@ -40,6 +40,29 @@ double manip_friction_smooth(const manip_friction *f, double qd)
     return f->viscous * qd + tanh(qd / f->smooth_velocity) * coulomb_level(f, qd);
 }
 
+/* d c(qd) / d qd of the Stribeck curve */
+static double coulomb_slope(const manip_friction *f, double qd)
+{
+    if (!(f->stribeck_velocity > 0.0)) return 0.0;
+    const double r = qd / f->stribeck_velocity;
+    return (f->static_ - f->coulomb) * exp(-r * r) * (-2.0 * r / f->stribeck_velocity);
+}
+
+double manip_friction_slope(const manip_friction *f, int kind, double qd, double dir)
+{
+    switch (kind) {
+    case MANIP_FRICTION_NONE: return 0.0;
+    case MANIP_FRICTION_SMOOTH: { /* v + c(qd) sech^2(qd / v_eps) / v_eps + tanh(qd / v_eps) c'(qd) */
+        const double th = tanh(qd / f->smooth_velocity);
+        return f->viscous + (1.0 - th * th) / f->smooth_velocity * coulomb_level(f, qd) + th * coulomb_slope(f, qd);
+    }
+    default: { /* within a mode the Coulomb sign is constant: v + s c'(qd) */
+        const double s = dir > 0.0 ? 1.0 : (dir < 0.0 ? -1.0 : (qd > 0.0 ? 1.0 : (qd < 0.0 ? -1.0 : 0.0)));
+        return f->viscous + s * coulomb_slope(f, qd);
+    }
+    }
+}
+
 int manip_friction_torques(manip_model *m, int kind, const double *qd, double *tau_f)
 {
     int rc = manip_check_ready(m, qd, m->n, "qd");

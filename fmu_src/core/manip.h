@@ -152,6 +152,21 @@ int manip_coriolis(manip_model *m, const double *q, const double *qd, double *V)
 /* V + G in one pass (the bias of the forward dynamics). */
 int manip_bias(manip_model *m, const double *q, const double *qd, double *h);
 
+/* ---- rnea_derivatives.c / fd_derivatives.c: analytic partial derivatives ---- */
+/* dtau/dq and dtau/dqd (n x n, row-major: [i n + j] = d tau_i / d x_j) of tau = RNEA(q, qd, qdd) with gravity;
+ * dtau/dqdd is M (manip_mass_matrix). Either output may be NULL. */
+int manip_rnea_derivatives(manip_model *m, const double *q, const double *qd, const double *qdd, double *dtau_dq,
+                           double *dtau_dqd);
+/* d(J^T w)/dq (n x n) of the joint torques of a tool wrench w = [f; n] fixed in the base frame. */
+int manip_wrench_torque_derivative(manip_model *m, const double *q, const double *w, double *dq);
+/* The forward dynamics of manip_constrained_solve, qdd = FD(q, qd, tau + J^T w) in a mode (stuck and at_limit
+ * may be NULL: none locked; w may be NULL: no wrench), and its partial derivatives: dqdd/dq, dqdd/dqd,
+ * dqdd/dtau (n x n) and dqdd/dw (n x 6). A locked joint's row is 0; the free joints F obey
+ * M_FF dqdd_F = -(d ID / dx)_F with ID = RNEA + tau_f(qd) - tau - J^T w. Outputs other than qdd may be NULL. */
+int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, const double *tau, const double *w,
+                         int friction_kind, const int *stuck, const int *at_limit, const double *dir, double *qdd,
+                         double *dqdd_dq, double *dqdd_dqd, double *dqdd_dtau, double *dqdd_dw);
+
 /* ---- crba.c: composite rigid body algorithm ---------------------------- */
 int manip_mass_matrix(manip_model *m, const double *q, double *M);
 
@@ -196,6 +211,9 @@ double manip_friction_sliding(const manip_friction *f, double qd, double dir);
 double manip_friction_mode(const manip_friction *f, double qd, double dir);
 /* Smooth friction: sgn replaced by tanh(qd / smooth_velocity). */
 double manip_friction_smooth(const manip_friction *f, double qd);
+/* d tau_f / d qd of one joint's friction under model `kind` (manip_friction_model) in the sliding mode dir
+ * (stick-slip; dir = 0: sgn(qd)): the slope of the law, within a mode. */
+double manip_friction_slope(const manip_friction *f, int kind, double qd, double dir);
 /* Friction torques for the model's joints under model `kind` (none/smooth);
  * for stick-slip use the solve below. */
 int manip_friction_torques(manip_model *m, int kind, const double *qd, double *tau_f);
