@@ -1,4 +1,5 @@
-"""Kernel benchmark: ns per call of ID, M, FD (ABA) and FD (Cholesky) against Pinocchio.
+"""Kernel benchmark: ns per call of ID, M, FD (ABA), FD (Cholesky) and the derivatives of ID and FD against
+Pinocchio (rnea, crba, aba, computeRNEADerivatives, computeABADerivatives).
 
 Both sides are timed in compiled code, in the same run, on the same models and states:
 ours through a C loop (build/libbench_kernels.so) over the model harness.Dynamics built,
@@ -170,8 +171,8 @@ def main() -> int:
     head = f"{'model':9s} {'kernel':10s} {'ours ns':>9s} {'pin C++ ns':>10s} {'ratio':>6s} {'pin py ns':>10s}"
     print(head)
     print("-" * len(head))
-    names = ["ID (rnea)", "M (crba)", "FD (aba)", "FD (chol)"]
-    pin_of = [0, 1, 2, 2]  # Pinocchio kernel compared with: rnea, crba, aba, aba
+    names = ["ID (rnea)", "M (crba)", "FD (aba)", "FD (chol)", "dID", "dFD"]
+    pin_of = [0, 1, 2, 2, 3, 4]  # Pinocchio kernel compared with: rnea, crba, aba, aba, RNEA/ABA derivatives
     overhead = None
     for label, robot, model in cases:
         n = robot.n
@@ -188,29 +189,31 @@ def main() -> int:
         dyn = Dynamics(robot)
         buf = np.ascontiguousarray(states)
         ours = [
-            lib.bench_kernel(dyn._m, k, buf.ctypes.data_as(C.POINTER(C.c_double)), len(buf), iters) for k in range(4)
+            lib.bench_kernel(dyn._m, k, buf.ctypes.data_as(C.POINTER(C.c_double)), len(buf), iters) for k in range(6)
         ]
-        pinc = [float("nan")] * 3
+        pinc = [float("nan")] * 5
         if exe is not None:
             out = subprocess.run(
                 [str(exe)], input=dump_model(model, states, iters), capture_output=True, text=True, check=True
             ).stdout.split()
-            pinc = [float(v) for v in out[:3]]
+            pinc = [float(v) for v in out[:5]]
             # the same model on both sides: tau and qdd of the first state agree
             s = states[0]
             tau0 = dyn.rnea(s[:n], s[n : 2 * n], s[2 * n : 3 * n])
             qdd0 = dyn.aba(s[:n], s[n : 2 * n], s[3 * n :])
-            assert abs(np.linalg.norm(tau0) - float(out[3])) < 1e-8 * max(1, float(out[3])), "models differ (tau)"
-            assert abs(np.linalg.norm(qdd0) - float(out[4])) < 1e-7 * max(1, float(out[4])), "models differ (qdd)"
+            assert abs(np.linalg.norm(tau0) - float(out[5])) < 1e-8 * max(1, float(out[5])), "models differ (tau)"
+            assert abs(np.linalg.norm(qdd0) - float(out[6])) < 1e-7 * max(1, float(out[6])), "models differ (qdd)"
         pyt = python_timings(model, states[0], iters // 10)
         if overhead is None:
             overhead = time_python(partial(pin.neutral, model), iters // 10)
-        for k in range(4):
+        for k in range(6):
             ref = pinc[pin_of[k]]
             ratio = ours[k] / ref if ref == ref else float("nan")
-            print(f"{label:9s} {names[k]:10s} {ours[k]:9.0f} {ref:10.0f} {ratio:6.2f} {pyt[pin_of[k]]:10.0f}")
+            py = pyt[pin_of[k]] if pin_of[k] < len(pyt) else float("nan")
+            print(f"{label:9s} {names[k]:10s} {ours[k]:9.0f} {ref:10.0f} {ratio:6.2f} {py:10.0f}")
     print(f"\nPinocchio Python binding overhead (pin.neutral on Panda): {overhead:.0f} ns per call")
-    print("ratio = ours / Pinocchio C++ (header-only, -O3); targets: FD on Panda-7 <= 0.5 x aba, ID <= 0.6 x rnea")
+    print("ratio = ours / Pinocchio C++ (header-only, -O3); targets: FD on Panda-7 <= 0.5 x aba, ID <= 0.6 x rnea, "
+          "dFD (dqdd/dq, dqdd/dqd, M^-1) <= 0.6 x computeABADerivatives")
     return 0
 
 

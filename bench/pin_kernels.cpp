@@ -1,10 +1,13 @@
 // pin_kernels.cpp: Pinocchio's rnea, crba and aba timed in C++, header-only,
 // on a model read from stdin (written by bench/kernels.py from the same
-// pinocchio.Model the Python side uses). Prints "rnea crba aba" ns per call.
+// pinocchio.Model the Python side uses). Prints "rnea crba aba rnea_derivatives aba_derivatives" ns per
+// call, then two norms of the first state's results.
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/aba-derivatives.hpp>
+#include <pinocchio/algorithm/rnea-derivatives.hpp>
 
 #include <chrono>
 #include <cstdio>
@@ -71,9 +74,12 @@ int main() {
   double t_rnea = timeit([&](int s) { sink += rnea(model, data, Q[s], V[s], A[s])[0]; });
   double t_crba = timeit([&](int s) { sink += crba(model, data, Q[s])(0, 0); });
   double t_aba = timeit([&](int s) { sink += aba(model, data, Q[s], V[s], T[s])[0]; });
+  double t_drnea = timeit([&](int s) { computeRNEADerivatives(model, data, Q[s], V[s], A[s]); sink += data.dtau_dq(0, 0); });
+  double t_daba = timeit([&](int s) { computeABADerivatives(model, data, Q[s], V[s], T[s]); sink += data.ddq_dq(0, 0); });
   // first state's results, to check that both sides ran the same model
   Eigen::VectorXd tau0 = rnea(model, data, Q[0], V[0], A[0]);
   Eigen::VectorXd qdd0 = aba(model, data, Q[0], V[0], T[0]);
-  std::printf("%.3f %.3f %.3f %.17g %.17g %g\n", t_rnea, t_crba, t_aba, tau0.norm(), qdd0.norm(), sink * 0);
+  std::printf("%.3f %.3f %.3f %.3f %.3f %.17g %.17g %g\n", t_rnea, t_crba, t_aba, t_drnea, t_daba, tau0.norm(),
+              qdd0.norm(), sink * 0);
   return 0;
 }

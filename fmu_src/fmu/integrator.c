@@ -76,6 +76,7 @@ struct fmu_integrator {
     int resp_valid, nfree;
     int *free_index, *stuck_resp;
     double *M, *L_resp, *q_resp;
+    double *jac_work;    /* dqdd/dq, dqdd/dqd (n x n each) and qdd (n) of the analytic Jacobian (jacobian) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
 
@@ -194,6 +195,33 @@ int fmu_accelerations(fmu_instance *fi, double t, const double *q, const double 
         return manip_aba(m, q, qd, tnet, qdd);
     }
     }
+}
+
+/* CVODE's Jacobian of rhs, analytic (fmu_src/core/fd_derivatives.c), in the current mode and inputs:
+ *   d [qd; qdd] / d [q; qd] = [[0, I], [dqdd/dq, dqdd/dqd]],
+ * dqdd's rows 0 for the locked joints (stuck, or on a stop), the wrench's J(q)^T w and the friction slopes
+ * included. No right-hand side is evaluated for it. */
+static int jacobian(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix Jm, void *user, N_Vector t1, N_Vector t2,
+                    N_Vector t3)
+{
+    (void)fy; (void)t1; (void)t2; (void)t3;
+    fmu_instance *fi = user;
+    const int n = fi->n, nx = 2 * n;
+    const double *x = N_VGetArrayPointer(y);
+    double *dq = fi->cv->jac_work, *dqd = dq + (size_t)n * n, *qdd = dqd + (size_t)n * n;
+    double tau[MANIP_MAX_DOF], w[6];
+    input_values(fi, t - fi->time, tau, w);
+    if (manip_fd_derivatives(fi->model, x, x + n, tau, any_ext(fi) ? w : NULL, fi->friction_model, fi->stuck,
+                             fi->at_limit, fi->dir, qdd, dq, dqd, NULL, NULL))
+        return 1; /* recoverable: CVODE retries with a smaller step */
+    for (int j = 0; j < nx; ++j) {
+        double *col = SUNDenseMatrix_Column(Jm, j);
+        for (int i = 0; i < n; ++i) {
+            col[i] = j == n + i ? 1.0 : 0.0;
+            col[n + i] = j < n ? dq[(size_t)i * n + j] : dqd[(size_t)i * n + (j - n)];
+        }
+    }
+    return 0;
 }
 
 static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
@@ -336,6 +364,7 @@ void fmu_integrator_free(fmu_instance *fi)
     free(cv->M);
     free(cv->L_resp);
     free(cv->q_resp);
+    free(cv->jac_work);
     free(cv);
     fi->cv = NULL;
 }
@@ -388,6 +417,9 @@ int fmu_integrator_create(fmu_instance *fi)
     fmu_fast_dense_solver(cv->LS);
 #endif
     if ((flag = CVodeSetLinearSolver(cv->mem, cv->LS, cv->A))) return fail(fi, "CVodeSetLinearSolver", flag);
+    cv->jac_work = calloc(2 * (size_t)n * n + (size_t)n, sizeof(double));
+    if (!cv->jac_work) return fail(fi, "allocation", -1);
+    if ((flag = CVodeSetJacFn(cv->mem, jacobian))) return fail(fi, "CVodeSetJacFn", flag);
     if ((flag = CVodeSetMaxNumSteps(cv->mem, FMU_MAX_INTERNAL_STEPS))) return fail(fi, "CVodeSetMaxNumSteps", flag);
     if (fi->max_step > 0.0 && (flag = CVodeSetMaxStep(cv->mem, fi->max_step)))
         return fail(fi, "CVodeSetMaxStep", flag);
