@@ -187,6 +187,28 @@ int fmu_controller_variables(fmu_instance *fi);
 int fmu_controller_torque(fmu_instance *fi);
 const char *fmu_controller_name(int law);
 
+/* dynamics.c: the state derivative and its Jacobian, in the current mode */
+int fmu_has_wrench(const fmu_instance *fi);
+/* The inputs at fi->time + dt (extrapolated with their derivatives; tau clipped to the effort limits): tau (n),
+ * w (6) = [f_ext; n_ext]. */
+void fmu_input_values(const fmu_instance *fi, double dt, double *tau, double *w);
+/* out += J(q)^T w, the joint torques of the tool wrench w = [f; n] (base coordinates). */
+int fmu_add_wrench_torque(fmu_instance *fi, const double *q, const double *w, double *out);
+/* tau + J(q)^T [f_ext; n_ext] at time t into out (n). */
+int fmu_applied_torque(fmu_instance *fi, double t, const double *q, double *out);
+/* The joints stuck by friction or on a stop. */
+int fmu_count_locked(const fmu_instance *fi);
+int fmu_state_jacobian(fmu_instance *fi, double t, const double *x, double *dq, double *dqd, double *qdd, double *du);
+
+/* events.c: the modes' event indicators and events */
+double fmu_start_velocity(const fmu_instance *fi);
+int fmu_event_indicators(fmu_instance *fi, double t, const double *x, const double *tau_f_known, double *friction,
+                         double *stop);
+int fmu_handle_events(fmu_instance *fi, double t, const int *friction_found, const int *stop_found);
+/* A consistent mode where the inputs changed (stuck joints that now slip, stops left); *changed: any mode did. */
+int fmu_check_modes(fmu_instance *fi, int *changed);
+void fmu_update_starting(fmu_instance *fi);
+
 /* integrator.c */
 int fmu_integrator_create(fmu_instance *fi);
 void fmu_integrator_free(fmu_instance *fi);
