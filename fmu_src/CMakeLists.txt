@@ -120,7 +120,7 @@ else()
 endif()
 message(STATUS "SUNDIALS ${SUNDIALS_VERSION}: ${SUNDIALS_INCLUDE_DIR}; ${SUNDIALS_STATIC}")
 
-set(MANIP_FMU_SOURCES fmu/instance.c fmu/call_sequence.c fmu/variables.c fmu/outputs.c fmu/dynamics.c fmu/events.c fmu/integrator.c fmu/controller.c fmu/sundials_kernels.c
+set(MANIP_FMU_SOURCES fmu/instance.c fmu/call_sequence.c fmu/variables.c fmu/outputs.c fmu/dynamics.c fmu/events.c fmu/integrator.c fmu/model_exchange.c fmu/derivatives.c fmu/controller.c fmu/sundials_kernels.c
   fmu/describe.c)
 foreach(v 2 3)
   add_library(manip_fmi${v} SHARED fmu/fmi${v}Functions.c ${MANIP_FMU_SOURCES} ${MANIP_CORE_SOURCES})

@@ -1,12 +1,14 @@
-"""A seeded fuzzer of FMI call sequences, with the standard's Co-Simulation state tables as its oracle.
+"""A seeded fuzzer of FMI call sequences, with the standard's Co-Simulation and Model Exchange state tables as
+its oracle.
 
 It calls an FMU's binary directly (ctypes), FMI 2.0 or 3.0, in any order: every function the FMU
 exports, random value references (in range, of the wrong type, out of range), values that include NaN,
 ±inf, 1e308 and denormals, sizes 0 and 10^5, NULL where the standard allows it (and where it does not,
 for the arrays of a call with no values), and serialized states flipped, cut and extended.
 
-For every call the oracle knows the states the standard allows it in (FMI 2.0.4 section 4.2.4, FMI 3.0
-section 4.2.1, as the Reference FMUs' masks transcribe them) and which statuses the call may return
+A quarter of the sequences instantiate the FMU for Model Exchange. For every call the oracle knows the states
+the standard allows it in (FMI 2.0.4 sections 3.2.3 and 4.2.4, FMI 3.0 sections 3.3 and 4.2.1, as the
+Reference FMUs' masks transcribe them) and which statuses the call may return
 from its arguments. A call outside its states must return Error; after any Error only what the standard
 permits after an error may succeed (fmi*SetFMUState, fmi*Reset, fmi*FreeInstance, and FMI 2's getters).
 Where this FMU refuses what the standard would allow, the table says so: it is never more permissive.
@@ -36,8 +38,9 @@ from fmpy import platform, platform_tuple
 from fmpy.model_description import read_model_description
 
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
-# the Co-Simulation states: Instantiated, iNitialization, Step, step Discarded, Terminated, Error
-ALL = frozenset("INSDTE")
+# the states: Instantiated, iNitialization, Step, step Discarded, Terminated, Error (Co-Simulation), and
+# eVent and Continuous-time (Model Exchange)
+ALL = frozenset("INSDTEVC")
 
 # The states each call group is allowed in. Stricter than the standard in one place, noted.
 ALLOWED: dict[str, dict[int, frozenset[str]]] = {
@@ -45,13 +48,22 @@ ALLOWED: dict[str, dict[int, frozenset[str]]] = {
     "setup": {2: frozenset("I")},
     "enter_init": {2: frozenset("I"), 3: frozenset("I")},
     "exit_init": {2: frozenset("N"), 3: frozenset("N")},
-    "terminate": {2: frozenset("SD"), 3: frozenset("SD")},
-    "get": {2: frozenset("NSDTE"), 3: frozenset("NSDT")},  # FMI 2: getters "for diagnostics" in Error
-    "set": {2: frozenset("INS"), 3: frozenset("INS")},  # FMI 3's masks allow Terminated too: refused here
-    "get_state": {2: frozenset("INSDT"), 3: frozenset("INSDT")},  # in Error there is no state worth saving
+    "terminate": {2: frozenset("SDVC"), 3: frozenset("SDVC")},
+    "get": {2: frozenset("NSDTEVC"), 3: frozenset("NSDTVC")},  # FMI 2: getters "for diagnostics" in Error
+    "set": {2: frozenset("INSVC"), 3: frozenset("INSVC")},  # FMI 3's masks allow Terminated too: refused here
+    "get_state": {2: frozenset("INSDTVC"), 3: frozenset("INSDTVC")},  # in Error there is no state worth saving
     "do_step": {2: frozenset("S"), 3: frozenset("S")},
-    "input_derivatives": {2: frozenset("INS")},
+    "input_derivatives": {2: frozenset("INS")},  # Co-Simulation only
     "status": {2: frozenset("SDT")},
+    "derivatives": {2: frozenset("NSVCT"), 3: frozenset("NSVCT")},
+    # Model Exchange only: refused in every state of a Co-Simulation instance
+    "me_set_time": {2: frozenset("VC"), 3: frozenset("VC")},
+    "me_set_states": {2: frozenset("C"), 3: frozenset("C")},
+    "me_get": {2: frozenset("NVCTE"), 3: frozenset("NVCT")},
+    "me_enter_event": {2: frozenset("C"), 3: frozenset("C")},
+    "me_update": {2: frozenset("V"), 3: frozenset("V")},
+    "me_enter_continuous": {2: frozenset("V"), 3: frozenset("V")},
+    "me_completed": {2: frozenset("C"), 3: frozenset("C")},
     "not_provided": {2: frozenset(), 3: frozenset()},
 }
 
@@ -76,7 +88,7 @@ class Var:
     def settable(self, state: str) -> bool:
         if self.causality == "parameter":
             return state in "IN"
-        return self.causality == "input" and state in "INS"
+        return self.causality == "input" and state in "INSVC"
 
 
 @dataclass
@@ -187,21 +199,31 @@ class Fuzzer:
 
     # ---- the instance's life --------------------------------------------------------------------
 
-    def instantiate(self) -> C.c_void_p | None:
+    def instantiate(self, me: bool = False) -> C.c_void_p | None:
         uri = self.root.joinpath("resources").as_uri()
+        if self.version == 3 and me:
+            f = self._fn("fmi3InstantiateModelExchange", C.c_void_p, C.c_char_p, C.c_char_p, C.c_char_p, C.c_bool,
+                         C.c_bool, C.c_void_p, C.c_void_p)  # fmt: skip
+            path = str(self.root / "resources").encode()
+            if self.rng.random() < 0.05:
+                assert f(b"x", self.md.guid.encode(), None, 0, 0, None, self.log3) is None
+            h = f(b"fuzz", self.md.guid.encode(), path, 0, self.rng.random() < 0.3, None, self.log3)
+            return C.c_void_p(h) if h else None
         if self.version == 2:
             f = self._fn(
                 "fmi2Instantiate", C.c_void_p, C.c_char_p, C.c_int, C.c_char_p, C.c_char_p, C.c_void_p, C.c_int, C.c_int
             )
             # bad instantiations first, sometimes: each must give NULL, never crash
             r = self.rng.random()
-            if r < 0.05:
-                assert f(b"x", 0, self.md.guid.encode(), uri.encode(), C.byref(self.callbacks2), 0, 0) is None
+            if r < 0.05:  # neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)
+                assert f(b"x", 2, self.md.guid.encode(), uri.encode(), C.byref(self.callbacks2), 0, 0) is None
             elif r < 0.1:
                 assert f(b"x", 1, self.md.guid.encode(), b"file:///nonexistent", C.byref(self.callbacks2), 0, 0) is None
             elif r < 0.12:
                 assert f(b"x", 1, self.md.guid.encode(), uri.encode(), None, 0, 0) is None
-            h = f(b"fuzz", 1, self.md.guid.encode(), uri.encode(), C.byref(self.callbacks2), 0, self.rng.random() < 0.3)
+            kind = 0 if me else 1
+            logging = self.rng.random() < 0.3
+            h = f(b"fuzz", kind, self.md.guid.encode(), uri.encode(), C.byref(self.callbacks2), 0, logging)
         else:
             f = self._fn(
                 "fmi3InstantiateCoSimulation",
@@ -265,13 +287,15 @@ class Fuzzer:
 
     # ---- the oracle --------------------------------------------------------------------------------
 
-    def check(self, name: str, group: str, status: int, state: str, expected: set[int] | None) -> str:
+    def check(self, name: str, group: str, status: int, state: str, expected: set[int] | None, me: bool = False) -> str:
         """The state after the call; a violation is recorded where the status is not one the tables allow."""
         rep = self.report
         rep.calls += 1
         rep.statuses[status] += 1
         rep.states[state] += 1
         allowed = state in ALLOWED[group].get(self.version, frozenset())
+        if (group.startswith("me_") and not me) or (group == "input_derivatives" and me):
+            allowed = False  # the other interface's calls
         want = (expected if expected is not None else {OK}) if allowed else {ERROR}
         self.history.append(f"{name}@{state}->{status}")
         if status not in want:
@@ -285,12 +309,13 @@ class Fuzzer:
     # ---- one sequence ------------------------------------------------------------------------------
 
     def sequence(self, length: int) -> None:
-        inst = self.instantiate()
+        me = self.rng.random() < 0.25
+        inst = self.instantiate(me)
         if inst is None:
             self.report.violations.append(f"instantiation failed: {self.messages[-1:]}")
             return
         self.report.sequences += 1
-        st = Sequence(self, inst)
+        st = Sequence(self, inst, me)
         try:
             for _ in range(length):
                 st.one_call()
@@ -307,8 +332,9 @@ class Fuzzer:
 class Sequence:
     """The oracle's view of one instance: its state, time, the states it holds and their bytes."""
 
-    def __init__(self, fz: Fuzzer, inst: C.c_void_p) -> None:
-        self.fz, self.inst = fz, inst
+    def __init__(self, fz: Fuzzer, inst: C.c_void_p, me: bool = False) -> None:
+        self.fz, self.inst, self.me = fz, inst, me
+        self.n = sum(1 for v in fz.vars if v.name.startswith("tau["))
         self.state = "I"
         self.time = 0.0
         self.pending = (False, 1e-6, 0.0)  # fmi2SetupExperiment's tolerance and start, for EnterInit
@@ -338,6 +364,14 @@ class Sequence:
             self.do_step,
             self.not_provided,
             self.no_variables,
+            self.directional,
+            self.me_set_time,
+            self.me_set_states,
+            self.me_get,
+            self.me_enter_event,
+            self.me_update,
+            self.me_enter_continuous,
+            self.me_completed,
         ]
         if v == 2:
             self.calls += [self.setup_experiment, self.input_derivatives, self.status]
@@ -359,7 +393,12 @@ class Sequence:
             "D": [self.set_state, self.reset, self.terminate, self.get_real],
             "T": [self.reset, self.get_real, self.get_state],
             "E": [self.reset, self.set_state, self.deserialize],
-        }
+            "V": [self.me_update] * 3 + [self.me_enter_continuous] * 3 + [self.set_real, self.get_real,
+                  self.directional, self.terminate],
+            "C": [self.me_set_time, self.me_set_states, self.me_get, self.me_get, self.me_completed, self.me_completed,
+                  self.me_enter_event, self.set_real, self.get_real, self.get_state, self.set_state, self.directional,
+                  self.serialize, self.deserialize],
+        }  # fmt: skip
         # the calls a run needs, weighted up: a sequence reaches Step Mode and steps
         self.weights = [1.0] * len(self.calls)
         for k, c in enumerate(self.calls):
@@ -382,7 +421,7 @@ class Sequence:
             rng.choices(self.calls, self.weights)[0]()
 
     def done(self, name: str, group: str, status: int, expected: set[int] | None = None) -> int:
-        self.state = self.fz.check(name, group, status, self.state, expected)
+        self.state = self.fz.check(name, group, status, self.state, expected, self.me)
         return status
 
     # ---- life cycle --------------------------------------------------------------------------------
@@ -443,12 +482,12 @@ class Sequence:
         before = self.state
         # parameters set at random may be refused by the model here (a negative mass): Error, with a message
         if self.done("ExitInitializationMode", "exit_init", f(self.inst), {OK, ERROR}) == OK and before == "N":
-            self.state, self.dirty = "S", False
+            self.state, self.dirty = ("V" if self.me else "S"), False
 
     def terminate(self) -> None:
         f = self.fz._fn(f"{self.prefix()}Terminate", C.c_int, C.c_void_p)
         before = self.state
-        if self.done("Terminate", "terminate", f(self.inst)) == OK and before in "SD":
+        if self.done("Terminate", "terminate", f(self.inst)) == OK and before in "SDVC":
             self.state = "T"
 
     def reset(self) -> None:
@@ -584,7 +623,7 @@ class Sequence:
             C.c_void_p,
         )
         before, t = self.state, self.time
-        if self.done("GetFMUState", "get_state", f(self.inst, C.byref(ptr))) == OK and before in "INSDT":
+        if self.done("GetFMUState", "get_state", f(self.inst, C.byref(ptr))) == OK and before in "INSDTVC":
             self.saved.append(Saved(ptr, before, t, self.extreme))
 
     def set_state(self) -> None:
@@ -772,36 +811,22 @@ class Sequence:
         self.done(f"Get{typ}Status", "status", status, want)
 
     def not_provided(self) -> None:
-        """Functions a Co-Simulation FMU without derivatives, event mode or clocks does not provide."""
+        """Functions the FMU does not provide: output derivatives, Co-Simulation's event mode, clocks."""
         rng = self.fz.rng
         if self.fz.version == 2:
-            names = ("fmi2GetDirectionalDerivative", "fmi2GetRealOutputDerivatives", "fmi2CancelStep")
+            names = ("fmi2GetRealOutputDerivatives", "fmi2CancelStep")
         else:
             names = (
-                "fmi3GetDirectionalDerivative",
-                "fmi3GetAdjointDerivative",
-                "fmi3EnterEventMode",
                 "fmi3EnterConfigurationMode",
                 "fmi3ExitConfigurationMode",
                 "fmi3EnterStepMode",
-                "fmi3UpdateDiscreteStates",
-                "fmi3EnterContinuousTimeMode",
-                "fmi3CompletedIntegratorStep",
                 "fmi3GetOutputDerivatives",
-                "fmi3GetContinuousStates",
-                "fmi3GetNumberOfContinuousStates",
-                "fmi3SetTime",
                 "fmi3ActivateModelPartition",
                 "fmi3GetClock",
                 "fmi3SetClock",
                 "fmi3EvaluateDiscreteStates",
                 "fmi3GetNumberOfVariableDependencies",
                 "fmi3GetVariableDependencies",
-                "fmi3SetContinuousStates",
-                "fmi3GetContinuousStateDerivatives",
-                "fmi3GetEventIndicators",
-                "fmi3GetNominalsOfContinuousStates",
-                "fmi3GetNumberOfEventIndicators",
                 "fmi3GetIntervalDecimal",
                 "fmi3GetIntervalFraction",
                 "fmi3GetShiftDecimal",
@@ -821,6 +846,103 @@ class Sequence:
         ]
         f.argtypes = [C.c_void_p] * len(args)
         self.done(name.removeprefix(self.prefix()), "not_provided", f(*args), {ERROR})
+
+
+    # ---- Model Exchange and derivatives -------------------------------------------------------------
+
+    def _reals(self, count: int) -> tuple[object, list[float]]:
+        rng = self.fz.rng
+        vals = [rng.choice(SPECIAL) if rng.random() < 0.03 else rng.gauss(0.0, 1.0) for _ in range(count)]
+        return ((C.c_double * count)(*vals) if count and rng.random() > 0.03 else None), vals
+
+    def _count(self) -> int:
+        r = self.fz.rng.random()
+        return 2 * self.n if r < 0.9 else self.fz.rng.choice((0, 1, 2 * self.n - 1, 2 * self.n + 1, 100_000))
+
+    def me_set_time(self) -> None:
+        rng = self.fz.rng
+        t = self.time + rng.choice((0.0, 1e-3, 0.01)) if rng.random() < 0.95 else rng.choice((math.nan, math.inf))
+        f = self.fz._fn(f"{self.prefix()}SetTime", C.c_int, C.c_void_p, C.c_double)
+        before = self.state
+        if self.done("SetTime", "me_set_time", f(self.inst, t), {OK} if math.isfinite(t) else {ERROR}) == OK and \
+                before in "VC":  # fmt: skip
+            self.time = t
+
+    def me_set_states(self) -> None:
+        nx = self._count()
+        arr, vals = self._reals(nx)
+        f = self.fz._fn(f"{self.prefix()}SetContinuousStates", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t)
+        ok = nx == 2 * self.n and arr is not None and all(math.isfinite(v) for v in vals)
+        self.done("SetContinuousStates", "me_set_states", f(self.inst, arr, nx), {OK} if ok else {ERROR})
+
+    def me_get(self) -> None:
+        rng = self.fz.rng
+        fn = rng.choice(("GetContinuousStates", "GetNominalsOfContinuousStates", "GetEventIndicators",
+                         "GetDerivatives" if self.fz.version == 2 else "GetContinuousStateDerivatives"))  # fmt: skip
+        nx = self._count()
+        out = (C.c_double * max(nx, 1))() if rng.random() > 0.03 else None
+        f = self.fz._fn(f"{self.prefix()}{fn}", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t)
+        ok = nx == 2 * self.n and (out is not None or nx == 0)
+        # the dynamics of random states and parameters may fail (a singular mass matrix, an overflow): Error
+        want = ({OK, ERROR} if fn in ("GetEventIndicators", "GetDerivatives", "GetContinuousStateDerivatives")
+                else {OK}) if ok else {ERROR}  # fmt: skip
+        self.done(fn, "me_get", f(self.inst, out, nx), want)
+
+    def me_enter_event(self) -> None:
+        f = self.fz._fn(f"{self.prefix()}EnterEventMode", C.c_int, C.c_void_p)
+        before = self.state
+        if self.done("EnterEventMode", "me_enter_event", f(self.inst)) == OK and before == "C":
+            self.state = "V"
+
+    def me_update(self) -> None:
+        if self.fz.version == 2:
+            info = (C.c_int * 6)() if self.fz.rng.random() > 0.05 else None  # fmi2EventInfo: 5 ints, a double
+            f = self.fz._fn("fmi2NewDiscreteStates", C.c_int, C.c_void_p, C.c_void_p)
+            status = f(self.inst, info)
+            ok = info is not None
+        else:
+            flags = [C.c_bool() for _ in range(5)]
+            nxt = C.c_double()
+            f = self.fz._fn("fmi3UpdateDiscreteStates", C.c_int, C.c_void_p, *([C.c_void_p] * 6))
+            status = f(self.inst, *[C.byref(x) for x in flags], C.byref(nxt))
+            ok = True
+        # the event's dynamics may fail like GetDerivatives
+        self.done("NewDiscreteStates" if self.fz.version == 2 else "UpdateDiscreteStates", "me_update", status,
+                  {OK, ERROR} if ok else {ERROR})  # fmt: skip
+
+    def me_enter_continuous(self) -> None:
+        f = self.fz._fn(f"{self.prefix()}EnterContinuousTimeMode", C.c_int, C.c_void_p)
+        before = self.state
+        if self.done("EnterContinuousTimeMode", "me_enter_continuous", f(self.inst)) == OK and before == "V":
+            self.state = "C"
+
+    def me_completed(self) -> None:
+        a, b = (C.c_int() if self.fz.version == 2 else C.c_bool()), (C.c_int() if self.fz.version == 2 else C.c_bool())
+        null = self.fz.rng.random() < 0.05
+        f = self.fz._fn(f"{self.prefix()}CompletedIntegratorStep", C.c_int, C.c_void_p, C.c_int, C.c_void_p,
+                        C.c_void_p)  # fmt: skip
+        status = f(self.inst, 1, None if null else C.byref(a), C.byref(b))
+        self.done("CompletedIntegratorStep", "me_completed", status, {ERROR} if null else {OK})
+
+    def directional(self) -> None:
+        rng = self.fz.rng
+        fz = self.fz
+        unknowns = [fz.a_vr(("Real",)) for _ in range(rng.randint(0, 4))]
+        knowns = [fz.a_vr(("Real",)) for _ in range(rng.randint(0, 4))]
+        nu, nk = len(unknowns), len(knowns)
+        seed, _ = self._reals(nk)
+        out = (C.c_double * max(nu, 1))()
+        u_arr, k_arr = (C.c_uint * max(nu, 1))(*unknowns), (C.c_uint * max(nk, 1))(*knowns)
+        if fz.version == 2:
+            f = fz._fn("fmi2GetDirectionalDerivative", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p,
+                       C.c_size_t, C.c_void_p, C.c_void_p)  # fmt: skip
+            status = f(self.inst, u_arr, nu, k_arr, nk, seed, out)
+        else:
+            f = fz._fn("fmi3GetDirectionalDerivative", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t, C.c_void_p,
+                       C.c_size_t, C.c_void_p, C.c_size_t, C.c_void_p, C.c_size_t)  # fmt: skip
+            status = f(self.inst, u_arr, nu, k_arr, nk, seed, nk, out, nu)
+        # which unknowns and knowns are differentiable is the FMU's to say (Error, with why); never a crash
+        self.done("GetDirectionalDerivative", "derivatives", status, {OK, ERROR})
 
 
 def fuzz(fmu: Path, calls: int, seed: int) -> Report:

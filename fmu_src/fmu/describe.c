@@ -10,7 +10,7 @@
 #include <stdio.h>
 
 static const char *type_name[] = {"Real", "Integer", "Boolean", "Enumeration"};
-static const char *caus_name[] = {"parameter", "input", "output", "independent"};
+static const char *caus_name[] = {"parameter", "input", "output", "independent", "local"};
 static const char *var_name[] = {"fixed", "continuous", "discrete", "constant"};
 
 static void collect(void *env, int status, const char *cat, const char *msg)

@@ -1,6 +1,8 @@
 /*
- * fmi2Functions.c: the FMI 2.0 Co-Simulation interface, a thin layer over instance.c.
+ * fmi2Functions.c: the FMI 2.0 Co-Simulation and Model Exchange interfaces, a thin layer over instance.c
+ * and model_exchange.c.
  */
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -86,9 +88,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     env->name = malloc(strlen(instanceName ? instanceName : "") + 1);
     if (!env->name) { free(env); return NULL; }
     strcpy(env->name, instanceName ? instanceName : "");
-    if (fmuType != fmi2CoSimulation) {
-        functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError",
-                          "this FMU implements Co-Simulation only (fmuType = %d)", (int)fmuType);
+    char msg[160]; /* every message goes out as ("%s", message) */
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+        snprintf(msg, sizeof msg, "fmuType = %d is neither fmi2ModelExchange nor fmi2CoSimulation", (int)fmuType);
+        functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError", "%s", msg);
         free(env->name);
         free(env);
         return NULL;
@@ -97,16 +100,27 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     fmu_instance *fi = fmu_instantiate(env->name, fmuGUID, dir, fmi2_logger, env, loggingOn);
     if (!fi) {
         /* fmu_instantiate logged only if logging was on: always report why */
-        if (!loggingOn)
-            functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError",
-                              "instantiation failed (resource location '%s')",
-                              fmuResourceLocation ? fmuResourceLocation : "(null)");
+        if (!loggingOn) {
+            char why[4200];
+            snprintf(why, sizeof why, "instantiation failed (resource location '%s')",
+                     fmuResourceLocation ? fmuResourceLocation : "(null)");
+            functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError", "%s", why);
+        }
         free(dir);
         free(env->name);
         free(env);
         return NULL;
     }
     free(dir);
+    if (fmuType == fmi2ModelExchange && fi->controller) {
+        functions->logger(functions->componentEnvironment, env->name, fmi2Error, "logStatusError", "%s",
+                          "a controller FMU is Co-Simulation only: its law has no states to integrate");
+        fmu_free(fi);
+        free(env->name);
+        free(env);
+        return NULL;
+    }
+    fi->model_exchange = fmuType == fmi2ModelExchange;
     return fi;
 }
 
@@ -287,9 +301,87 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
-    (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    BEGIN("fmi2GetDirectionalDerivative (providesDirectionalDerivative = false)", CALL_NOT_PROVIDED);
-    return fmi2Error;
+    BEGIN("fmi2GetDirectionalDerivative", CALL_DERIVATIVES);
+    END(fmu_directional_derivative(fi, vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown, 0));
+}
+
+/* ---- Model Exchange -------------------------------------------------------- */
+
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    BEGIN("fmi2EnterEventMode", CALL_ME_ENTER_EVENT);
+    END(fmu_me_enter_event_mode(fi));
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *eventInfo)
+{
+    BEGIN("fmi2NewDiscreteStates", CALL_ME_UPDATE);
+    REQUIRE(eventInfo, "fmi2NewDiscreteStates");
+    int changed = 0;
+    const fmu_status st = fmu_me_update_discrete_states(fi, &changed);
+    eventInfo->newDiscreteStatesNeeded = fmi2False; /* one pass settles the modes */
+    eventInfo->terminateSimulation = fmi2False;
+    eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
+    eventInfo->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
+    eventInfo->nextEventTimeDefined = fmi2False; /* no time events */
+    eventInfo->nextEventTime = 0.0;
+    END(st);
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    BEGIN("fmi2EnterContinuousTimeMode", CALL_ME_ENTER_CONTINUOUS);
+    END(fmu_me_enter_continuous_mode(fi));
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN("fmi2CompletedIntegratorStep", CALL_ME_COMPLETED);
+    REQUIRE(enterEventMode, "fmi2CompletedIntegratorStep");
+    REQUIRE(terminateSimulation, "fmi2CompletedIntegratorStep");
+    int enter = 0;
+    const fmu_status st = fmu_me_completed_step(fi, &enter);
+    *enterEventMode = enter ? fmi2True : fmi2False;
+    *terminateSimulation = fmi2False;
+    END(st);
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    BEGIN("fmi2SetTime", CALL_ME_SET_TIME);
+    END(fmu_me_set_time(fi, time));
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    BEGIN("fmi2SetContinuousStates", CALL_ME_SET_STATES);
+    END(fmu_me_set_states(fi, x, nx));
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    BEGIN("fmi2GetDerivatives", CALL_ME_GET);
+    END(fmu_me_get_derivatives(fi, derivatives, nx));
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    BEGIN("fmi2GetEventIndicators", CALL_ME_GET);
+    END(fmu_me_get_event_indicators(fi, eventIndicators, ni));
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    BEGIN("fmi2GetContinuousStates", CALL_ME_GET);
+    END(fmu_me_get_states(fi, x, nx));
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    BEGIN("fmi2GetNominalsOfContinuousStates", CALL_ME_GET);
+    END(fmu_me_get_nominals(fi, x_nominal, nx));
 }
 
 /* ---- Co-Simulation ------------------------------------------------------- */

@@ -1,7 +1,7 @@
 /*
- * fmi3Functions.c: the FMI 3.0 Co-Simulation interface, a thin layer over instance.c.
- * Variables are scalars with the same flat names and value references as in FMI 2.
- * Model Exchange and Scheduled Execution are not provided: those entry points refuse.
+ * fmi3Functions.c: the FMI 3.0 Co-Simulation and Model Exchange interfaces, a thin layer over instance.c
+ * and model_exchange.c. Variables are scalars with the same flat names and value references as in FMI 2.
+ * Scheduled Execution is not provided: its entry points refuse.
  */
 #include <stdlib.h>
 #include <string.h>
@@ -54,13 +54,49 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, siz
     return fmi3OK;
 }
 
+static fmu_instance *instantiate(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                 fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                 fmi3LogMessageCallback logMessage, int model_exchange)
+{
+    fmi3_env *env = calloc(1, sizeof *env);
+    if (!env) return NULL;
+    env->env = instanceEnvironment;
+    env->log = logMessage;
+    char *dir = NULL;
+    if (resourcePath) {
+        dir = malloc(strlen(resourcePath) + 1);
+        if (!dir) { free(env); return NULL; }
+        strcpy(dir, resourcePath);
+        size_t len = strlen(dir);
+        while (len > 1 && dir[len - 1] == '/') dir[--len] = '\0';
+    }
+    fmu_instance *fi = fmu_instantiate(instanceName, instantiationToken, dir, fmi3_logger, env, loggingOn);
+    free(dir);
+    if (!fi) {
+        if (logMessage && !loggingOn)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", "instantiation failed (see resourcePath)");
+        free(env);
+        return NULL;
+    }
+    fi->fmi_version = 3;
+    if (model_exchange && fi->controller) {
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       "a controller FMU is Co-Simulation only: its law has no states to integrate");
+        fmu_free(fi);
+        free(env);
+        return NULL;
+    }
+    fi->model_exchange = model_exchange;
+    return fi;
+}
+
 fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
                                           fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
                                           fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage)
 {
-    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-    if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "Model Exchange is not provided");
-    return NULL;
+    (void)visible;
+    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage, 1);
 }
 
 fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
@@ -79,28 +115,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                        "event mode is not supported (hasEventMode = false): friction events are handled inside doStep");
         return NULL;
     }
-    fmi3_env *env = calloc(1, sizeof *env);
-    if (!env) return NULL;
-    env->env = instanceEnvironment;
-    env->log = logMessage;
-    char *dir = NULL;
-    if (resourcePath) {
-        dir = malloc(strlen(resourcePath) + 1);
-        if (!dir) { free(env); return NULL; }
-        strcpy(dir, resourcePath);
-        size_t len = strlen(dir);
-        while (len > 1 && dir[len - 1] == '/') dir[--len] = '\0';
-    }
-    fmu_instance *fi = fmu_instantiate(instanceName, instantiationToken, dir, fmi3_logger, env, loggingOn);
-    free(dir);
-    if (fi) fi->fmi_version = 3;
-    if (!fi) {
-        if (logMessage && !loggingOn)
-            logMessage(instanceEnvironment, fmi3Error, "logStatusError", "instantiation failed (see resourcePath)");
-        free(env);
-        return NULL;
-    }
-    return fi;
+    return instantiate(instanceName, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage, 0);
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
@@ -139,7 +154,11 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
     END(fmu_exit_initialization(fi));
 }
 
-fmi3Status fmi3EnterEventMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterEventMode (hasEventMode = false)"); }
+fmi3Status fmi3EnterEventMode(fmi3Instance instance)
+{
+    BEGIN("fmi3EnterEventMode", CALL_ME_ENTER_EVENT); /* Model Exchange; Co-Simulation: hasEventMode = false */
+    END(fmu_me_enter_event_mode(fi));
+}
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
@@ -365,18 +384,28 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                         size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
 {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    NOT_PROVIDED("fmi3GetDirectionalDerivative");
+    BEGIN("fmi3GetDirectionalDerivative", CALL_DERIVATIVES);
+    if (nSeed != nKnowns || nSensitivity != nUnknowns) { /* scalar variables: one value each */
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi3GetDirectionalDerivative: nSeed = %llu for %llu knowns, "
+                "nSensitivity = %llu for %llu unknowns", (unsigned long long)nSeed, (unsigned long long)nKnowns,
+                (unsigned long long)nSensitivity, (unsigned long long)nUnknowns);
+        END(FMU_ERROR);
+    }
+    END(fmu_directional_derivative(fi, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity, 0));
 }
 
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity)
 {
-    (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity;
-    (void)nSensitivity;
-    NOT_PROVIDED("fmi3GetAdjointDerivative");
+    BEGIN("fmi3GetAdjointDerivative", CALL_DERIVATIVES);
+    if (nSeed != nUnknowns || nSensitivity != nKnowns) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "fmi3GetAdjointDerivative: nSeed = %llu for %llu unknowns, "
+                "nSensitivity = %llu for %llu knowns", (unsigned long long)nSeed, (unsigned long long)nUnknowns,
+                (unsigned long long)nSensitivity, (unsigned long long)nKnowns);
+        END(FMU_ERROR);
+    }
+    END(fmu_directional_derivative(fi, unknowns, nUnknowns, knowns, nKnowns, seed, sensitivity, 1));
 }
 
 fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterConfigurationMode"); }
@@ -444,62 +473,89 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discrete
                                     fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
                                     fmi3Float64 *nextEventTime)
 {
-    (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged;
-    (void)valuesOfContinuousStatesChanged; (void)nextEventTimeDefined; (void)nextEventTime;
-    NOT_PROVIDED("fmi3UpdateDiscreteStates");
+    BEGIN("fmi3UpdateDiscreteStates", CALL_ME_UPDATE);
+    int changed = 0;
+    const fmu_status st = fmu_me_update_discrete_states(fi, &changed);
+    /* one pass settles the modes; no time events */
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
+    if (nextEventTimeDefined) *nextEventTimeDefined = fmi3False;
+    if (nextEventTime) *nextEventTime = 0.0;
+    END(st);
 }
 
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { NOT_PROVIDED("fmi3EnterContinuousTimeMode"); }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
+{
+    BEGIN("fmi3EnterContinuousTimeMode", CALL_ME_ENTER_CONTINUOUS);
+    END(fmu_me_enter_continuous_mode(fi));
+}
 
 fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
                                        fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
 {
-    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
-    NOT_PROVIDED("fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    BEGIN("fmi3CompletedIntegratorStep", CALL_ME_COMPLETED);
+    REQUIRE(enterEventMode, "fmi3CompletedIntegratorStep");
+    REQUIRE(terminateSimulation, "fmi3CompletedIntegratorStep");
+    int enter = 0;
+    const fmu_status st = fmu_me_completed_step(fi, &enter);
+    *enterEventMode = enter ? fmi3True : fmi3False;
+    *terminateSimulation = fmi3False;
+    END(st);
 }
 
-fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { (void)time; NOT_PROVIDED("fmi3SetTime"); }
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
+{
+    BEGIN("fmi3SetTime", CALL_ME_SET_TIME);
+    END(fmu_me_set_time(fi, time));
+}
 
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 x[], size_t nx)
 {
-    (void)x; (void)nx;
-    NOT_PROVIDED("fmi3SetContinuousStates");
+    BEGIN("fmi3SetContinuousStates", CALL_ME_SET_STATES);
+    END(fmu_me_set_states(fi, x, nx));
 }
 
 fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nx)
 {
-    (void)derivatives; (void)nx;
-    NOT_PROVIDED("fmi3GetContinuousStateDerivatives");
+    BEGIN("fmi3GetContinuousStateDerivatives", CALL_ME_GET);
+    END(fmu_me_get_derivatives(fi, derivatives, nx));
 }
 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t ni)
 {
-    (void)eventIndicators; (void)ni;
-    NOT_PROVIDED("fmi3GetEventIndicators");
+    BEGIN("fmi3GetEventIndicators", CALL_ME_GET);
+    END(fmu_me_get_event_indicators(fi, eventIndicators, ni));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 x[], size_t nx)
 {
-    (void)x; (void)nx;
-    NOT_PROVIDED("fmi3GetContinuousStates");
+    BEGIN("fmi3GetContinuousStates", CALL_ME_GET);
+    END(fmu_me_get_states(fi, x, nx));
 }
 
 fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nx)
 {
-    (void)nominals; (void)nx;
-    NOT_PROVIDED("fmi3GetNominalsOfContinuousStates");
+    BEGIN("fmi3GetNominalsOfContinuousStates", CALL_ME_GET);
+    END(fmu_me_get_nominals(fi, nominals, nx));
 }
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *n)
 {
-    (void)n;
-    NOT_PROVIDED("fmi3GetNumberOfEventIndicators");
+    BEGIN("fmi3GetNumberOfEventIndicators", CALL_ANY);
+    REQUIRE(n, "fmi3GetNumberOfEventIndicators");
+    *n = fi->controller ? 0 : FMU_ME_INDICATORS(fi);
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *n)
 {
-    (void)n;
-    NOT_PROVIDED("fmi3GetNumberOfContinuousStates");
+    BEGIN("fmi3GetNumberOfContinuousStates", CALL_ANY);
+    REQUIRE(n, "fmi3GetNumberOfContinuousStates");
+    *n = fi->controller ? 0 : FMU_ME_STATES(fi);
+    return fmi3OK;
 }
 
 /* ---- Co-Simulation ------------------------------------------------------------- */

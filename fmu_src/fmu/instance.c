@@ -55,7 +55,7 @@ void fmu_set_logging(fmu_instance *fi, int on, size_t ncat, const char *const ca
 const char *fmu_state_name(fmu_state s)
 {
     static const char *names[] = {"Instantiated", "Initialization Mode", "Step Mode", "Step Discarded",
-                                  "Terminated", "Error"};
+                                  "Terminated", "Error", "Event Mode", "Continuous-Time Mode"};
     return names[s];
 }
 
@@ -122,8 +122,9 @@ static int read_robot(fmu_instance *fi, FILE *f, const char *path)
     fi->stuck = calloc(nn, sizeof(int)); fi->scratch = calloc(10 * nn + 16, sizeof(double));
     fi->starting = calloc(nn, sizeof(int)); fi->dtau = calloc(nn, sizeof(double));
     fi->at_limit = calloc(nn, sizeof(int)); fi->tau_limit = calloc(nn, sizeof(double));
+    fi->z = calloc(2 * nn, sizeof(double));
     if (!fi->q0 || !fi->qd0 || !fi->tau || !fi->q || !fi->qd || !fi->qdd || !fi->tau_f || !fi->dir || !fi->stuck ||
-        !fi->starting || !fi->dtau || !fi->at_limit || !fi->tau_limit ||
+        !fi->starting || !fi->dtau || !fi->at_limit || !fi->tau_limit || !fi->z ||
         !fi->scratch ||
         (fi->controller ? fmu_controller_create(fi) || fmu_controller_variables(fi) : fmu_build_variables(fi))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "out of memory building a %d-joint instance", n);
@@ -230,7 +231,7 @@ void fmu_free(fmu_instance *fi)
     manip_free(fi->model);
     free(fi->q0); free(fi->qd0); free(fi->tau); free(fi->q); free(fi->qd); free(fi->qdd);
     free(fi->tau_f); free(fi->dir); free(fi->stuck); free(fi->scratch); free(fi->starting); free(fi->dtau);
-    free(fi->at_limit); free(fi->tau_limit);
+    free(fi->at_limit); free(fi->tau_limit); free(fi->z);
     fmu_controller_free(fi);
     free(fi->vars);
     free(fi->start);
@@ -292,8 +293,13 @@ fmu_status fmu_exit_initialization(fmu_instance *fi)
     fmu_clear_input_derivatives(fi);
     fi->friction_events = 0;
     fi->limit_events = 0;
-    if (fmu_initial_modes(fi) || fmu_integrator_create(fi)) return FMU_ERROR;
+    if (fmu_initial_modes(fi)) return FMU_ERROR;
     fi->outputs_valid = 0;
+    if (fi->model_exchange) { /* the importer integrates: no CVODE; Event Mode follows initialization */
+        fi->state = ST_EVENT;
+        return FMU_OK;
+    }
+    if (fmu_integrator_create(fi)) return FMU_ERROR;
     fi->state = ST_STEP;
     return FMU_OK;
 }
@@ -358,7 +364,9 @@ fmu_status fmu_reset(fmu_instance *fi)
 static int can_set(fmu_instance *fi, const fmu_var *x)
 {
     switch (x->causality) {
-    case CA_INPUT: return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION || fi->state == ST_STEP;
+    case CA_INPUT:
+        return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION || fi->state == ST_STEP ||
+               fi->state == ST_EVENT || fi->state == ST_CONTINUOUS;
     case CA_PARAMETER: return fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION;
     default: return 0;
     }
@@ -564,12 +572,19 @@ static const char *invalid_state(const fmu_instance *fi, fmu_saved *s)
     static const char *what[] = {"time, q or qd is not finite", "an input or input derivative is not finite",
                                  "a friction mode flag is out of range", "the FMI state is out of range",
                                  "the friction event count is negative", "a parameter is out of its range",
-                                 "a stop's mode is out of range", "the limit event count is not a count"};
+                                 "a stop's mode is out of range", "the limit event count is not a count",
+                                 "a Co-Simulation state (Step Mode) cannot be set in a Model Exchange instance",
+                                 "a Model Exchange state (Event or Continuous-Time Mode) cannot be set in a "
+                                 "Co-Simulation instance"};
     const size_t n = (size_t)fi->n;
     const double *d = s->data;
-    if (s->state != ST_INSTANTIATED && s->state != ST_INITIALIZATION && s->state != ST_STEP &&
-        s->state != ST_STEP_DISCARDED && s->state != ST_TERMINATED)
+    const int cs_only = s->state == ST_STEP || s->state == ST_STEP_DISCARDED;
+    const int me_only = s->state == ST_EVENT || s->state == ST_CONTINUOUS;
+    if (!(s->state == ST_INSTANTIATED || s->state == ST_INITIALIZATION || s->state == ST_TERMINATED || cs_only ||
+          me_only))
         return what[3];
+    if (cs_only && fi->model_exchange) return what[8];
+    if (me_only && !fi->model_exchange) return what[9];
     if (s->friction_events < 0) return what[4];
     if (!isfinite(s->time)) return what[0];
     for (size_t k = 0; k < 2 * n; ++k)
@@ -684,7 +699,8 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     restore_params(fi, saved_params(fi, (fmu_saved *)s));
     fmu_apply_codes(fi);
     /* Before ExitInitializationMode parameters may be anything; after it, they were valid when saved. */
-    const int stepping = s->state == ST_STEP || s->state == ST_STEP_DISCARDED || s->state == ST_TERMINATED;
+    const int stepping = s->state == ST_STEP || s->state == ST_STEP_DISCARDED || s->state == ST_TERMINATED ||
+                         s->state == ST_EVENT || s->state == ST_CONTINUOUS;
     if (stepping && !fi->model->finalized && manip_finalize(fi->model)) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "SetFMUState: invalid parameter: %s", manip_error(fi->model));
         return FMU_ERROR;
@@ -709,7 +725,7 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     fi->last_successful_time = fi->time;
     if (fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION) {
         fmu_integrator_free(fi); /* ExitInitializationMode creates it */
-    } else {
+    } else if (!fi->model_exchange) {
         if (!fi->cv && fmu_integrator_create(fi)) return FMU_ERROR;
         fmu_integrator_restart(fi);
     }

@@ -18,7 +18,8 @@ typedef enum { FMU_OK = 0, FMU_WARNING = 1, FMU_DISCARD = 2, FMU_ERROR = 3, FMU_
 
 /* The Co-Simulation states of FMI 2 (section 4.2.4) and FMI 3 (section 4.2.1). STEP_DISCARDED follows a
  * doStep that returned Discard (FMI 2's stepFailed); ERROR follows any call that returned Error. */
-typedef enum { ST_INSTANTIATED, ST_INITIALIZATION, ST_STEP, ST_STEP_DISCARDED, ST_TERMINATED, ST_ERROR } fmu_state;
+typedef enum { ST_INSTANTIATED, ST_INITIALIZATION, ST_STEP, ST_STEP_DISCARDED, ST_TERMINATED, ST_ERROR,
+               ST_EVENT, ST_CONTINUOUS /* Model Exchange: Event Mode, Continuous-Time Mode */ } fmu_state;
 
 /* The FMI calls, grouped by the states the standard's state tables allow them in (call_sequence.c). */
 typedef enum {
@@ -33,14 +34,22 @@ typedef enum {
     CALL_DO_STEP,
     CALL_INPUT_DERIVATIVES, /* fmi2SetRealInputDerivatives, fmi3SetInputDerivatives */
     CALL_STATUS,            /* fmi2GetStatus and its typed variants */
+    CALL_DERIVATIVES,       /* GetDirectionalDerivative, fmi3GetAdjointDerivative */
+    CALL_ME_SET_TIME,       /* Model Exchange: SetTime */
+    CALL_ME_SET_STATES,     /* SetContinuousStates */
+    CALL_ME_GET,            /* GetDerivatives, GetEventIndicators, GetContinuousStates, GetNominals... */
+    CALL_ME_ENTER_EVENT,    /* EnterEventMode */
+    CALL_ME_UPDATE,         /* fmi2NewDiscreteStates, fmi3UpdateDiscreteStates */
+    CALL_ME_ENTER_CONTINUOUS, /* EnterContinuousTimeMode */
+    CALL_ME_COMPLETED,      /* CompletedIntegratorStep */
     CALL_NOT_PROVIDED       /* functions this FMU does not provide: always refused */
 } fmu_call;
 
 typedef enum { VT_REAL, VT_INT, VT_BOOL, VT_ENUM } var_type;
-typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_INDEPENDENT } var_causality;
+typedef enum { CA_PARAMETER, CA_INPUT, CA_OUTPUT, CA_INDEPENDENT, CA_LOCAL } var_causality;
 typedef enum { VA_FIXED, VA_CONTINUOUS, VA_DISCRETE, VA_CONSTANT } var_variability;
 /* Output groups, computed on demand after a step. */
-typedef enum { G_NONE = 0, G_STATE, G_DYNAMICS, G_POSE, G_ENERGY } var_group;
+typedef enum { G_NONE = 0, G_STATE, G_DYNAMICS, G_POSE, G_ENERGY, G_EVENTS } var_group;
 
 typedef struct {
     char name[48];
@@ -83,6 +92,7 @@ typedef struct fmu_instance {
     unsigned log_mask;   /* enabled categories; 0 when logging is off */
     fmu_state state;
     int fmi_version;     /* 2 or 3: the state tables differ in a few places */
+    int model_exchange;  /* instantiated for Model Exchange (model_exchange.c): the importer integrates */
 
     manip_model *model;  /* parameters live in model->joint / model->link */
     int n;
@@ -97,6 +107,7 @@ typedef struct fmu_instance {
     int *at_limit;                                     /* -1 on the lower stop, +1 on the upper, 0 free */
     double *tau_limit;                                 /* the stop's reaction */
     int limit_events;                                  /* impacts, and departures from a stop */
+    double *z;                                         /* the 2 n event indicators (Model Exchange) */
     double p_tool[3], quat_tool[4], kinetic_energy, potential_energy;
     int friction_events;
     int friction_model, integrator_kind;               /* in effect: see fmu_apply_codes */
@@ -208,6 +219,27 @@ int fmu_handle_events(fmu_instance *fi, double t, const int *friction_found, con
 /* A consistent mode where the inputs changed (stuck joints that now slip, stops left); *changed: any mode did. */
 int fmu_check_modes(fmu_instance *fi, int *changed);
 void fmu_update_starting(fmu_instance *fi);
+
+/* model_exchange.c: the importer integrates x = (q, qd), 2 n states, with 2 n event indicators */
+#define FMU_ME_STATES(fi) (2 * (size_t)(fi)->n)
+#define FMU_ME_INDICATORS(fi) (2 * (size_t)(fi)->n)
+fmu_status fmu_me_set_time(fmu_instance *fi, double t);
+fmu_status fmu_me_set_states(fmu_instance *fi, const double *x, size_t nx);
+fmu_status fmu_me_get_states(fmu_instance *fi, double *x, size_t nx);
+fmu_status fmu_me_get_nominals(fmu_instance *fi, double *x, size_t nx);
+fmu_status fmu_me_get_derivatives(fmu_instance *fi, double *dx, size_t nx);
+fmu_status fmu_me_get_event_indicators(fmu_instance *fi, double *z, size_t nz);
+fmu_status fmu_me_enter_event_mode(fmu_instance *fi);
+/* The event iteration's one pass: the modes updated; *states_changed when q or qd jumped. */
+fmu_status fmu_me_update_discrete_states(fmu_instance *fi, int *states_changed);
+fmu_status fmu_me_enter_continuous_mode(fmu_instance *fi);
+fmu_status fmu_me_completed_step(fmu_instance *fi, int *enter_event_mode);
+int fmu_me_update_indicators(fmu_instance *fi); /* fi->z from the current state (the event indicator variables) */
+
+/* derivatives.c: directional derivatives of the unknowns (state derivatives, outputs) with respect to the
+ * knowns (states in Model Exchange, inputs) at the current point; adjoint: seed over the unknowns. */
+fmu_status fmu_directional_derivative(fmu_instance *fi, const unsigned *unknowns, size_t nu, const unsigned *knowns,
+                                      size_t nk, const double *seed, double *sensitivity, int adjoint);
 
 /* integrator.c */
 int fmu_integrator_create(fmu_instance *fi);

@@ -44,6 +44,7 @@ int fmu_update_outputs(fmu_instance *fi, unsigned groups)
     if (!rc && (groups & (1u << G_POSE))) rc = manip_tool_pose(m, fi->q, fi->p_tool, fi->quat_tool);
     if (!rc && (groups & (1u << G_ENERGY))) rc = manip_energy(m, fi->q, fi->qd, &fi->kinetic_energy,
                                                                   &fi->potential_energy);
+    if (!rc && (groups & (1u << G_EVENTS))) rc = fmu_me_update_indicators(fi);
     if (rc) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "computing outputs failed: %s", manip_error(m));
         return -1;

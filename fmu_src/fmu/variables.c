@@ -253,6 +253,14 @@ int fmu_build_variables(fmu_instance *fi)
     CHECK(x = add(b, "limit_events", VT_INT, CA_OUTPUT, VA_DISCRETE, NULL,
                   "number of impacts on the stops and departures from them so far"));
     x->integer = &fi->limit_events;
+    /* Model Exchange's event indicators as variables (FMI 3 lists them in ModelStructure by value reference) */
+    for (int k = 0; k < 2 * n; ++k) {
+        snprintf(nm, sizeof nm, "event_indicator[%d]", k + 1);
+        CHECK(x = real(b, nm, &fi->z[k], CA_LOCAL, VA_CONTINUOUS, NULL,
+                       k < n ? "stick-slip indicator of a joint (Model Exchange): > 0 within its friction mode"
+                             : "stop indicator of a joint (Model Exchange): > 0 off its stop, or while it rests there"));
+        x->group = G_EVENTS;
+    }
     /* Integer twins of the Enumerations, for importers that ignore Enumeration variables (libcosim) */
     CHECK(x = add(b, "friction_model_code", VT_INT, CA_PARAMETER, VA_FIXED, NULL,
                   "friction_model as an Integer: -1 as friction_model; 0 none, 1 smooth, 2 stick_slip"));

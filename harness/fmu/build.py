@@ -34,6 +34,7 @@ from .platforms import (
     source_files,
     source_tree,
 )
+from .structure import dependencies, derivative_of
 
 FRICTION_MODELS = ("none", "smooth", "stick_slip")
 INTEGRATORS = ("bdf", "adams")
@@ -208,12 +209,6 @@ def _enumeration_types(version: int) -> list[str]:
     return out
 
 
-def _direct_feedthrough(v: Variable, controller: str | None = None) -> bool:
-    if controller is not None:
-        return True  # tau follows every input at once
-    return v.name.startswith(("qdd[", "tau_friction[", "tau_limit["))
-
-
 def _version_sources(version: int) -> dict[str, bytes]:
     """sources/ for an FMU of one FMI version: the other version's FMI layer and headers left out."""
     other = "fmi3" if version == 2 else "fmi2"
@@ -238,19 +233,32 @@ def model_description(
         else f"{CONTROLLER_TEXT[controller]} controller of {robot.name} ({robot.n} joints), from the arm's model"
     )
     states = "false" if controller else "true"  # a controller's law is algebraic: no FMU state
+    arm = controller is None  # the arm is Model Exchange too, and provides derivatives
+    n_indicators = 2 * robot.n if arm else 0
+    derivative = derivative_of(variables) if arm else {}
     L = ['<?xml version="1.0" encoding="UTF-8"?>']
     if version == 2:
         L.append(
             f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(robot.name)} guid="{token}" '
             f'description={desc} generationTool="manip-dynamics {__version__}" '
-            f'variableNamingConvention="structured" numberOfEventIndicators="0">'
+            f'variableNamingConvention="structured" numberOfEventIndicators="{n_indicators}">'
         )
+        if arm:
+            L.append(
+                f'  <ModelExchange modelIdentifier="{model_id}" completedIntegratorStepNotNeeded="false" '
+                'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
+                'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
+                + (">" if sources else "/>")
+            )
+            if sources:
+                L += ["    <SourceFiles>", *(f'      <File name="{f}"/>' for f in sources), "    </SourceFiles>"]
+                L.append("  </ModelExchange>")
         L.append(
             f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
             f'canInterpolateInputs="{states}" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" '
             'canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" '
-            f'canGetAndSetFMUstate="{states}" canSerializeFMUstate="{states}" providesDirectionalDerivative="false"'
-            + (">" if sources else "/>")
+            f'canGetAndSetFMUstate="{states}" canSerializeFMUstate="{states}" '
+            f'providesDirectionalDerivative="{"true" if arm else "false"}"' + (">" if sources else "/>")
         )
         if sources:  # FMI 2.0: the source files to compile (FMI 3.0: sources/buildDescription.xml)
             L.append("    <SourceFiles>")
@@ -263,11 +271,19 @@ def model_description(
             f'instantiationToken="{token}" description={desc} generationTool="manip-dynamics {__version__}" '
             'variableNamingConvention="structured">'
         )
+        provides = "true" if arm else "false"
+        if arm:
+            L.append(
+                f'  <ModelExchange modelIdentifier="{model_id}" needsCompletedIntegratorStep="true" '
+                'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivatives="true" '
+                'providesAdjointDerivatives="true" canBeInstantiatedOnlyOncePerProcess="false"/>'
+            )
         L.append(
             f'  <CoSimulation modelIdentifier="{model_id}" canHandleVariableCommunicationStepSize="true" '
-            f'canGetAndSetFMUState="{states}" canSerializeFMUState="{states}" providesDirectionalDerivatives="false" '
-            'providesAdjointDerivatives="false" hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false" '
-            'maxOutputDerivativeOrder="0" canBeInstantiatedOnlyOncePerProcess="false"/>'
+            f'canGetAndSetFMUState="{states}" canSerializeFMUState="{states}" '
+            f'providesDirectionalDerivatives="{provides}" providesAdjointDerivatives="{provides}" hasEventMode="false" '
+            'canReturnEarlyAfterIntermediateUpdate="false" maxOutputDerivativeOrder="0" '
+            'canBeInstantiatedOnlyOncePerProcess="false"/>'
         )
     L += _units_xml(used)
     L += _enumeration_types(version)
@@ -275,32 +291,39 @@ def model_description(
     L += [f'    <Category name="{k}" description={quoteattr(d)}/>' for k, d in LOG_CATEGORIES.items()]
     L.append("  </LogCategories>")
     L.append('  <DefaultExperiment startTime="0" stopTime="2" tolerance="1e-06" stepSize="0.001"/>')
+    index = {v.vr: k + 1 for k, v in enumerate(variables)}  # FMI 2: 1-based position
     L.append("  <ModelVariables>")
     for v in variables:
-        L.append(_variable_xml(v, version))
+        of = derivative.get(v.vr)
+        L.append(_variable_xml(v, version, None if of is None else (index[of] if version == 2 else of)))
     L.append("  </ModelVariables>")
     L.append("  <ModelStructure>")
-    index = {v.vr: k + 1 for k, v in enumerate(variables)}  # FMI 2: 1-based position
+    ref = (lambda vr: str(index[vr])) if version == 2 else str
+
+    def unknown(v: Variable) -> str:
+        if not arm:  # a controller: its tau follows every input at once
+            return f'dependencies="{" ".join(ref(x.vr) for x in inputs)}"'
+        d = dependencies(v, variables)
+        return f'dependencies="{" ".join(map(ref, d.on))}" dependenciesKind="{" ".join(d.kinds)}"'
+
+    by_vr = {v.vr: v for v in variables}
     if version == 2:
-        deps_in = " ".join(str(index[v.vr]) for v in inputs)
         L.append("    <Outputs>")
-        for v in outputs:
-            L.append(
-                f'      <Unknown index="{index[v.vr]}" '
-                f'dependencies="{deps_in if _direct_feedthrough(v, controller) else ""}"/>'
-            )
+        L += [f'      <Unknown index="{index[v.vr]}" {unknown(v)}/>' for v in outputs]
         L.append("    </Outputs>")
+        if derivative:
+            L.append("    <Derivatives>")
+            L += [f'      <Unknown index="{index[vr]}" {unknown(by_vr[vr])}/>' for vr in derivative]
+            L.append("    </Derivatives>")
         L.append("    <InitialUnknowns>")
         L += [f'      <Unknown index="{index[v.vr]}"/>' for v in outputs]
         L.append("    </InitialUnknowns>")
     else:
-        deps_in = " ".join(str(v.vr) for v in inputs)
-        for v in outputs:
-            L.append(
-                f'    <Output valueReference="{v.vr}" '
-                f'dependencies="{deps_in if _direct_feedthrough(v, controller) else ""}"/>'
-            )
+        L += [f'    <Output valueReference="{v.vr}" {unknown(v)}/>' for v in outputs]
+        L += [f'    <ContinuousStateDerivative valueReference="{vr}" {unknown(by_vr[vr])}/>' for vr in derivative]
         L += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in outputs]
+        L += [f'    <EventIndicator valueReference="{v.vr}"/>' for v in variables
+              if arm and v.name.startswith("event_indicator[")]  # fmt: skip
     L.append("  </ModelStructure>")
     L.append("</fmiModelDescription>")
     return "\n".join(L) + "\n"
@@ -314,7 +337,7 @@ def _xs_double(x: float) -> str:
     return repr(x) if math.isfinite(x) else ("INF" if x > 0 else "-INF")
 
 
-def _variable_xml(v: Variable, version: int) -> str:
+def _variable_xml(v: Variable, version: int, derivative_of: int | None = None) -> str:
     head = f'name={quoteattr(v.name)} valueReference="{v.vr}" description={quoteattr(v.description)}'
     caus = f'causality="{v.causality}" variability="{v.variability}"'
     unit = f' unit="{v.unit}"' if v.unit and v.type == "Real" else ""
@@ -336,14 +359,15 @@ def _variable_xml(v: Variable, version: int) -> str:
     initial = (
         ' initial="exact"'
         if v.causality == "parameter"
-        else (' initial="calculated"' if v.causality == "output" else "")
+        else (' initial="calculated"' if v.causality in ("output", "local") else "")
     )
     declared = f' declaredType="{v.declared}"' if v.declared else ""
+    der = f' derivative="{derivative_of}"' if derivative_of is not None else ""
     if version == 2:
         tag = v.type
-        return f"    <ScalarVariable {head} {caus}{initial}><{tag}{declared}{start}{unit}/></ScalarVariable>"
+        return f"    <ScalarVariable {head} {caus}{initial}><{tag}{declared}{start}{unit}{der}/></ScalarVariable>"
     tag = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "Enumeration": "Enumeration"}[v.type]
-    return f"    <{tag} {head} {caus}{initial}{declared}{start}{unit}/>"
+    return f"    <{tag} {head} {caus}{initial}{declared}{start}{unit}{der}/>"
 
 
 def _doc(robot: Robot, version: int, variables: list[Variable]) -> str:
