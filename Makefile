@@ -166,6 +166,7 @@ bench: venv build
 	$(PY) bench/sundials_kernels.py
 	$(PY) bench/identify.py
 	$(PY) bench/ssp_system.py
+	$(PY) bench/model_exchange.py
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build

@@ -16,7 +16,10 @@ Each scenario runs four ways in the same command:
   3. the FMU through FMPy (harness.fmu.runner), held torques as in 1, and with derivatives as in 2
      (the torques tabulated before the loop, so that it times the FMI calls);
   4. the reference: Pinocchio ABA + scipy LSODA on the same motion (the torques as continuous
-     functions, smooth tanh friction in place of stick-slip, one solve_ivp call).
+     functions, smooth tanh friction in place of stick-slip, one solve_ivp call);
+  5. the strongest peer: Pinocchio's ABA in C++ (bench/pin_cvode.cpp) integrated by the same CVODE (the
+     system's SUNDIALS: BDF, dense, its own difference-quotient Jacobian) at the same tolerances, the
+     torques held over each step, smooth friction (needs a C++ compiler and libeigen3-dev).
 The arm has no joint stops in these runs (the reference has none). Then the open-loop motion with the
 Panda's stops on (its published ranges, plastic stops; docs/joint-limits.md), from C, beside the same run
 with them off: the arm falls onto its stops and rests on them instead of flailing. Then the floor: the same
@@ -120,6 +123,26 @@ def reference_run(sc: Scenario, stop: float) -> tuple[float, int]:
     return time.perf_counter() - t0, int(sol.nfev)
 
 
+def pin_cvode_run(sc: Scenario, stop: float) -> dict[str, float] | None:
+    """Pinocchio's ABA in C++ under CVODE on the same motion (bench/pin_cvode.cpp), best of REPEATS."""
+    from bench.kernels import dump_model, pin_binary
+
+    exe = pin_binary("pin_cvode", ("-lsundials_cvode", "-lsundials_nvecserial"))
+    if exe is None:
+        return None
+    model = pin_model_from_urdf(str(panda_urdf()), PANDA_LOCK)
+    model.gravity.linear = np.array([0.0, 0.0, sc.gravity_z])
+    fr = FRICTION
+    text = dump_model(model, np.zeros((0, 4 * model.nv)), 0)
+    text += f"{stop!r} {H!r} {TOL!r} {TOL!r}\n{' '.join(map(repr, sc.amp))}\n{' '.join(map(repr, sc.q0))}\n"
+    text += f"{fr.viscous!r} {fr.coulomb!r} {fr.static!r} {fr.stribeck_velocity!r} {fr.smooth_velocity!r}\n"
+    runs = []
+    for _ in range(REPEATS):
+        out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.split()
+        runs.append(dict(zip(out[::2], map(float, out[1::2]), strict=True)))
+    return min(runs, key=lambda d: d["wall"])
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--stop", type=float, default=10.0)
@@ -163,6 +186,7 @@ def main() -> int:
         fmpy_wall, events = fmpy_run(r, sc, steps)
         fmpy_d_wall, _ = fmpy_run(r, sc, steps, derivatives=True)
         ref_wall, nfev = reference_run(sc, stop)
+        peer = pin_cvode_run(sc, stop)
         counters[sc.name] = c
         counters[sc.name + " + input derivatives"] = cd
         print(f"{sc.name + ': FMU from C (dlopen + FMI 2)':48s} {c['wall']:9.4f} {rtf(c['wall']):12.0f}")
@@ -170,6 +194,10 @@ def main() -> int:
         print(f"{sc.name + ': FMU through FMPy':48s} {fmpy_wall:9.4f} {rtf(fmpy_wall):12.0f}")
         print(f"{sc.name + ': FMU through FMPy, input derivatives':48s} {fmpy_d_wall:9.4f} {rtf(fmpy_d_wall):12.0f}")
         print(f"{sc.name + ': Pinocchio ABA + scipy LSODA':48s} {ref_wall:9.4f} {rtf(ref_wall):12.0f}   (nfev {nfev})")
+        if peer is not None:
+            print(f"{sc.name + ': Pinocchio ABA (C++) + CVODE':48s} {peer['wall']:9.4f} {rtf(peer['wall']):12.0f}   "
+                  f"(steps {peer['steps']:.0f}, rhs {peer['rhs']:.0f}, rhs_jac {peer['rhs_jac']:.0f})")  # fmt: skip
+            print(f"{'':4s}FMU from C vs Pinocchio C++ + CVODE: {peer['wall'] / c['wall']:.2f}x faster")
         print(
             f"{'':4s}FMU from C vs reference: {ref_wall / c['wall']:.1f}x faster (with input derivatives "
             f"{ref_wall / cd['wall']:.1f}x); FMPy over C: "
@@ -193,7 +221,8 @@ def main() -> int:
     for name, run in counters.items():
         listed = ", ".join(f"{k} {v:.0f}" for k, v in run.items() if k != "wall")
         print(f"{name}: {listed}; {run['wall'] / steps * 1e6:.1f} us per communication step")
-    print("targets: FMU from C >= 300x real time and >= 2x the reference; through FMPy >= 60x real time")
+    print("targets: FMU from C >= 300x real time (open-loop), >= 450x (hanging), >= 2x Pinocchio C++ + CVODE; "
+          "through FMPy >= 60x real time")
     return 0
 
 

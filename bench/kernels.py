@@ -42,10 +42,10 @@ BOOST_DEFS = [
 ]
 
 
-def pin_binary() -> Path | None:
-    """Compile bench/pin_kernels.cpp once (about 2 minutes); None if no compiler or Eigen."""
-    exe = ROOT / "build" / "bench" / "pin_kernels"
-    src = ROOT / "bench" / "pin_kernels.cpp"
+def pin_binary(name: str = "pin_kernels", libs: tuple[str, ...] = ()) -> Path | None:
+    """Compile bench/NAME.cpp once (about 2 minutes; linked with libs); None if no compiler or Eigen."""
+    exe = ROOT / "build" / "bench" / name
+    src = ROOT / "bench" / f"{name}.cpp"
     if exe.exists() and exe.stat().st_mtime > src.stat().st_mtime:
         return exe
     inc = next(
@@ -64,7 +64,7 @@ def pin_binary() -> Path | None:
         )
         return None
     exe.parent.mkdir(parents=True, exist_ok=True)
-    print("compiling bench/pin_kernels.cpp against the pin wheel's headers (header-only, -O3) ...", flush=True)
+    print(f"compiling bench/{name}.cpp against the pin wheel's headers (header-only, -O3) ...", flush=True)
     subprocess.run(
         [
             cxx,
@@ -77,6 +77,7 @@ def pin_binary() -> Path | None:
             str(src),
             "-o",
             str(exe),
+            *libs,
         ],
         check=True,
     )
