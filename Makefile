@@ -132,14 +132,19 @@ fuzz: asan-build
 sundials7: | deps
 	$(SUNDIALS) build host
 
-# The core and FMUs built against SUNDIALS 7, and the C and Python tests again over them.
+# The core and FMUs built against SUNDIALS 7, and the C tests and the Python tests that integrate with CVODE
+# again over them (the core's own algorithms and the harness do not depend on SUNDIALS).
 S7_BUILD := build-s7
+S7_TESTS := tests/test_fmu_reference.py tests/test_fmu_semantics.py tests/test_fmu_states.py \
+  tests/test_fmu_stick_slip.py tests/test_joint_limits.py tests/test_fmi_fuzz.py tests/test_long_runs.py \
+  tests/test_cosim_engines.py tests/test_sundials_choice.py tests/test_model_exchange.py tests/test_harness.py \
+  tests/test_lecture_rr.py tests/test_lecture_rp.py tests/test_presets.py tests/test_bad_input.py
 test-sundials7: venv sundials7
 	set -o pipefail; cmake -S fmu_src -B $(S7_BUILD) -U 'SUNDIALS_*' -DCMAKE_BUILD_TYPE=Release -DFMI_HEADERS_DIR="$(FMI_HEADERS)" \
 	  -DSUNDIALS_ROOT=$(PINNED_SUNDIALS) | grep "SUNDIALS"
 	cmake --build $(S7_BUILD) -j 2
 	ctest --test-dir $(S7_BUILD) --output-on-failure
-	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider
+	MANIP_CORE_LIB=$(CURDIR)/$(S7_BUILD)/libmanipcore.so $(PY) -m pytest -q -p no:cacheprovider $(S7_TESTS)
 
 # The long runs (tests/soak.py): 10,000 FMU cycles in the C master with flat memory, valgrind over
 # 1,000, and a 5,000-run batch on two workers (`make test` runs short versions).
