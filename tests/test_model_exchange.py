@@ -24,7 +24,7 @@ from fmpy.fmi3 import FMU3Model
 from scipy.integrate import solve_ivp
 
 from harness.fmu.build import build_fmu
-from harness.fmu.runner import Runner
+from harness.fmu.runner import LogRecord, Runner, fmi2_callbacks
 from harness.robots.presets import panda, puma560
 
 H = 1e-2
@@ -83,7 +83,12 @@ class Loop:
         self.fmu = cls(unzipDirectory=self.dir, modelIdentifier=self.md.modelExchange.modelIdentifier,
                        instanceName="loop", **kw)  # fmt: skip
         self.version = version
-        self.fmu.instantiate()
+        self.log: list[LogRecord] = []  # the FMU's messages
+        if version == 2:
+            self._cb = fmi2_callbacks(self)  # kept as long as the instance (FMPy's proxy calls its logger)
+            self.fmu.instantiate(callbacks=self._cb)
+        else:
+            self.fmu.instantiate(logMessage=self._log3)
         self.n = len([v for v in self.md.modelVariables if v.name.startswith("tau[")])
         self.tau = tau or (lambda t: np.zeros(self.n))
         self.nx, self.nz = 2 * self.n, 2 * self.n
@@ -96,6 +101,9 @@ class Loop:
         self.fmu.exitInitializationMode()
         self.update()
         self.fmu.enterContinuousTimeMode()
+
+    def _log3(self, env: object, status: int, category: bytes, message: bytes) -> None:
+        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
 
     def _read(self, fn, count: int) -> np.ndarray:  # type: ignore[no-untyped-def]
         buf = (ctypes.c_double * count)()
@@ -307,14 +315,17 @@ def test_model_exchange_calls_out_of_order_are_refused(fmus, tmp_path):
     fmu = loop.fmu
     with pytest.raises(Exception, match="fmi2SetContinuousStates"):
         fmu.setContinuousStates((ctypes.c_double * 5)(), 5)  # 12 states
+    assert "SetContinuousStates: 5 values given, the FMU has 12" in loop.log[-1].message
     loop.close()
     loop = Loop(path, 2, {})
     with pytest.raises(Exception, match="fmi2SetContinuousStates"):
         loop.set_states(np.full(12, math.nan))
+    assert "state 1 (q[1]) = nan is not finite" in loop.log[-1].message
     loop.close()
     loop = Loop(path, 2, {})
     with pytest.raises(Exception, match="fmi2NewDiscreteStates"):
         loop.fmu.newDiscreteStates()  # in Continuous-Time Mode
+    assert "fmi2NewDiscreteStates must not be called in state Continuous-Time Mode" in loop.log[-1].message
     loop.close()
     cs = Runner(path)  # a Co-Simulation instance has no Model Exchange calls
     cs.initialize()

@@ -50,6 +50,12 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
     }
 }
 
+/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n
+ * (rnea.c's comment); qd and qdd may be NULL (zero). */
+#define MANIP_RNEA_SLOT 27
+void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
+                     double *tau);
+
 /* World pose of every body frame: Rw[9 i], pw[3 i]. */
 void manip_body_poses(manip_model *m, const double *q, double *Rw, double *pw);
 

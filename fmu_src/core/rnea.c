@@ -18,11 +18,12 @@
  */
 #include "model_internal.h"
 
-/* Per-body slots in work_K: R 9, P 3, w 3, dw 3, f 3, n 3. */
-enum { SLOT = 24 };
+/* Per-body slots in work_K (MANIP_RNEA_SLOT): R 9, P 3, w 3, dw 3, dv 3 (after the joint terms), f 3, n 3
+ * (the totals, after the inward pass): rnea_derivatives.c differentiates along them. */
+enum { SLOT = MANIP_RNEA_SLOT };
 
-static void rnea_kernel(manip_model *m, const double *q, const double *qd, const double *qdd,
-                        double gravity_scale, double *tau)
+void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
+                     double *tau)
 {
     const int n = m->n;
     double *ws = work_K(m);
@@ -31,7 +32,7 @@ static void rnea_kernel(manip_model *m, const double *q, const double *qd, const
 
     for (int i = 0; i < n; ++i) {
         const manip_body *b = &m->body[i];
-        double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *dwi = R + 15, *f = R + 18, *nn = R + 21;
+        double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *dwi = R + 15, *f = R + 21, *nn = R + 24;
         const double qdi = qd ? qd[i] : 0.0, qddi = qdd ? qdd[i] : 0.0;
         body_local(b, q[i], R, P);
 
@@ -55,6 +56,7 @@ static void rnea_kernel(manip_model *m, const double *q, const double *qd, const
         }
         v3_copy(w, wi);
         v3_copy(dw, dwi);
+        v3_copy(R + 18, dv);
 
         /* F = m dv_C = m dv + dw x (m c) + w x (w x m c);  N = Ic dw + w x Ic w */
         double wc[3], Iw[3];
@@ -71,9 +73,9 @@ static void rnea_kernel(manip_model *m, const double *q, const double *qd, const
     }
 
     for (int i = n - 1; i >= 0; --i) {
-        double *R = ws + SLOT * i, *f = R + 18, *nn = R + 21;
+        double *R = ws + SLOT * i, *f = R + 21, *nn = R + 24;
         if (i + 1 < n) {
-            const double *Rc = ws + SLOT * (i + 1), *Pc = Rc + 9, *fc = Rc + 18, *nc = Rc + 21;
+            const double *Rc = ws + SLOT * (i + 1), *Pc = Rc + 9, *fc = Rc + 21, *nc = Rc + 24;
             double Rf[3], Rn[3];
             m3_mul_v(Rf, Rc, fc);
             m3_mul_v(Rn, Rc, nc);
@@ -93,7 +95,7 @@ int manip_rnea(manip_model *m, const double *q, const double *qd, const double *
     if (!rc) rc = manip_check_ready(m, qd, m->n, "qd");
     if (!rc) rc = manip_check_ready(m, qdd, m->n, "qdd");
     if (rc) return rc;
-    rnea_kernel(m, q, qd, qdd, gravity_scale, tau);
+    manip_rnea_pass(m, q, qd, qdd, gravity_scale, tau);
     return MANIP_OK;
 }
 

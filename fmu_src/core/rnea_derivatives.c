@@ -11,62 +11,7 @@
  */
 #include "model_internal.h"
 
-/* Per-body slots in work_K: R 9, P 3, w 3, dw 3, dv 3 (after the joint terms), f 3, n 3 (totals). */
-enum { SLOT = 27 };
-
-static void rnea_primal(manip_model *m, const double *q, const double *qd, const double *qdd)
-{
-    const int n = m->n;
-    double *ws = work_K(m);
-    double w[3] = {0, 0, 0}, dw[3] = {0, 0, 0}, dv[3];
-    v3_scale(dv, m->gravity, -1.0);
-    for (int i = 0; i < n; ++i) { /* outward, as rnea.c */
-        const manip_body *b = &m->body[i];
-        double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *dwi = R + 15, *dvi = R + 18, *f = R + 21, *nn = R + 24;
-        body_local(b, q[i], R, P);
-        double t[3], acc[3];
-        v3_cross(t, w, P);
-        v3_cross(acc, w, t);
-        v3_cross_add(acc, dw, P);
-        v3_add(acc, acc, dv);
-        m3t_mul_v(dvi, R, acc);
-        m3t_mul_v(wi, R, w);
-        m3t_mul_v(dwi, R, dw);
-        if (b->type == MANIP_REVOLUTE) {
-            dwi[0] += wi[1] * qd[i];
-            dwi[1] -= wi[0] * qd[i];
-            dwi[2] += qdd[i];
-            wi[2] += qd[i];
-        } else {
-            dvi[0] += 2.0 * wi[1] * qd[i];
-            dvi[1] -= 2.0 * wi[0] * qd[i];
-            dvi[2] += qdd[i];
-        }
-        v3_copy(w, wi);
-        v3_copy(dw, dwi);
-        v3_copy(dv, dvi);
-        double Iw[3], cf[3];
-        v3_cross(t, wi, b->mcom);
-        v3_cross(f, wi, t);
-        v3_cross_add(f, dwi, b->mcom);
-        f[0] += b->mass * dvi[0]; f[1] += b->mass * dvi[1]; f[2] += b->mass * dvi[2];
-        m3_mul_v(nn, b->Ic, dwi);
-        m3_mul_v(Iw, b->Ic, wi);
-        v3_cross_add(nn, wi, Iw);
-        v3_cross(cf, b->com, f);
-        v3_add(nn, nn, cf);
-    }
-    for (int i = n - 2; i >= 0; --i) { /* inward: f_i, n_i become the totals */
-        double *R = ws + SLOT * i, *f = R + 21, *nn = R + 24;
-        const double *Rc = ws + SLOT * (i + 1), *Pc = Rc + 9, *fc = Rc + 21, *nc = Rc + 24;
-        double Rf[3], Rn[3];
-        m3_mul_v(Rf, Rc, fc);
-        m3_mul_v(Rn, Rc, nc);
-        v3_add(f, f, Rf);
-        v3_add(nn, nn, Rn);
-        v3_cross_add(nn, Pc, Rf);
-    }
-}
+enum { SLOT = MANIP_RNEA_SLOT }; /* rnea.c's per-body slots: R, P, w, dw, dv, f, n */
 
 /* d ^{j-1}R_j and d ^{j-1}P_j along q_j (see the file's comment). */
 static void frame_tangent(const manip_body *b, const double *R, double *dR, double *dP)
@@ -187,8 +132,8 @@ int manip_rnea_derivatives(manip_model *m, const double *q, const double *qd, co
     if (!rc) rc = manip_check_ready(m, qdd, m->n, "qdd");
     if (rc) return rc;
     const int n = m->n;
-    double df[3 * MANIP_MAX_DOF], dn[3 * MANIP_MAX_DOF];
-    rnea_primal(m, q, qd, qdd);
+    double df[3 * MANIP_MAX_DOF], dn[3 * MANIP_MAX_DOF], tau[MANIP_MAX_DOF];
+    manip_rnea_pass(m, q, qd, qdd, 1.0, tau); /* the primal values along which the tangents run */
     for (int j = 0; j < n; ++j) {
         if (dtau_dq) tangent_column(m, qd, j, 1, df, dn, dtau_dq + j, n);
         if (dtau_dqd) tangent_column(m, qd, j, 0, df, dn, dtau_dqd + j, n);

@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import ctypes as C
+import itertools
 import shutil
 import signal
 import tempfile
 import threading
+import weakref
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from ctypes import byref
 from dataclasses import dataclass, field
@@ -105,6 +107,40 @@ def deferred_interrupts() -> Iterator[list[bool]]:
         raise KeyboardInterrupt
 
 
+# FMPy's logger proxy (fmpy.logging.addLoggerProxy, which formats the FMI 2 logger's variadic arguments) keeps
+# one Python logger for the whole process: the last one registered. Every Runner registers this one function,
+# which lives as long as the process, and it finds the instance's log by the callbacks' componentEnvironment:
+# a Runner's logger never outlives it, and a closed Runner leaves no dangling logger behind for FMPy's own
+# default callbacks to call.
+_LOGS: weakref.WeakValueDictionary[int, Any] = weakref.WeakValueDictionary()
+_NEXT_ENV = itertools.count(1)
+
+
+def _log2_dispatch(env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
+    runner = _LOGS.get(env) if isinstance(env, int) else None
+    if runner is not None:
+        runner.log.append(LogRecord(int(status), category.decode(), message.decode()))
+
+
+_LOGGER2 = fmi2CallbackLoggerTYPE(_log2_dispatch)
+
+
+def fmi2_callbacks(owner: Any) -> fmi2CallbackFunctions:
+    """FMI 2 callbacks whose logger appends LogRecords to owner.log (FMPy's proxy formats the messages); keep
+    the returned structure as long as the instance."""
+    from fmpy.logging import addLoggerProxy
+
+    env = next(_NEXT_ENV)
+    _LOGS[env] = owner
+    cb = fmi2CallbackFunctions()
+    cb.logger = _LOGGER2
+    cb.componentEnvironment = env
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    addLoggerProxy(byref(cb))
+    return cb
+
+
 @dataclass
 class Runner:
     path: Path
@@ -130,13 +166,7 @@ class Runner:
         }
         if self.version == 2:
             self.fmu = FMU2Slave(**kw)
-            self._cb = fmi2CallbackFunctions()
-            self._cb.logger = fmi2CallbackLoggerTYPE(self._log2)
-            self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(self._cb))
+            self._cb = fmi2_callbacks(self)
             self.fmu.instantiate(callbacks=self._cb, loggingOn=self.logging)
         else:
             self.fmu = FMU3Slave(**kw)
@@ -198,9 +228,6 @@ class Runner:
         return read_into
 
     # ---- logging ------------------------------------------------------------
-    def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
-        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
-
     def _log3(self, env: object, status: int, category: bytes, message: bytes) -> None:
         self.log.append(LogRecord(int(status), category.decode(), message.decode()))
 
