@@ -102,6 +102,9 @@ class Loop:
         self.update()
         self.fmu.enterContinuousTimeMode()
 
+    def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
+        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
+
     def _log3(self, env: object, status: int, category: bytes, message: bytes) -> None:
         self.log.append(LogRecord(int(status), category.decode(), message.decode()))
 

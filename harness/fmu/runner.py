@@ -117,17 +117,17 @@ _NEXT_ENV = itertools.count(1)
 
 
 def _log2_dispatch(env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
-    runner = _LOGS.get(env) if isinstance(env, int) else None
-    if runner is not None:
-        runner.log.append(LogRecord(int(status), category.decode(), message.decode()))
+    owner = _LOGS.get(env) if isinstance(env, int) else None
+    if owner is not None:
+        owner._log2(env, name, status, category, message)
 
 
 _LOGGER2 = fmi2CallbackLoggerTYPE(_log2_dispatch)
 
 
 def fmi2_callbacks(owner: Any) -> fmi2CallbackFunctions:
-    """FMI 2 callbacks whose logger appends LogRecords to owner.log (FMPy's proxy formats the messages); keep
-    the returned structure as long as the instance."""
+    """FMI 2 callbacks whose logger calls owner._log2(env, name, status, category, message) (FMPy's proxy
+    formats the messages); keep the returned structure as long as the instance."""
     from fmpy.logging import addLoggerProxy
 
     env = next(_NEXT_ENV)
@@ -228,6 +228,9 @@ class Runner:
         return read_into
 
     # ---- logging ------------------------------------------------------------
+    def _log2(self, env: object, name: bytes, status: int, category: bytes, message: bytes) -> None:
+        self.log.append(LogRecord(int(status), category.decode(), message.decode()))
+
     def _log3(self, env: object, status: int, category: bytes, message: bytes) -> None:
         self.log.append(LogRecord(int(status), category.decode(), message.decode()))
 
