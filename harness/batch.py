@@ -331,6 +331,22 @@ def _save(out: Path, row: dict[str, Any], ids: set[str]) -> None:
     part.replace(out / "results" / f"{row['run']}.json")
 
 
+CONNECT_ATTEMPTS = 3  # a stream closed during the handshake (a loaded scheduler) is tried again
+
+
+def _connect(client_type: Any, scheduler: str) -> Any:
+    """A client of the scheduler at ``scheduler``; a one-line BatchError where it cannot connect."""
+    for attempt in range(CONNECT_ATTEMPTS):
+        try:
+            return client_type(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except Exception as e:  # OSError, TimeoutError, and Dask's TypeError for TLS without certificates
+            if type(e).__name__ in ("StreamClosedError", "CommClosedError") and attempt + 1 < CONNECT_ATTEMPTS:
+                time.sleep(0.5 * (attempt + 1))
+                continue
+            raise BatchError(f"--scheduler {scheduler}: cannot connect: {str(e).splitlines()[0]}") from None
+    raise AssertionError("unreachable")
+
+
 def run_batch(
     spec_path: str | Path,
     out: str | Path,
@@ -374,10 +390,7 @@ def run_batch(
 
             cluster = None
             if scheduler:  # tls:// takes its certificates from Dask's configuration (docs/batch.md)
-                try:
-                    client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
-                except Exception as e:  # OSError, TimeoutError, and Dask's TypeError for TLS without certificates
-                    raise BatchError(f"--scheduler {scheduler}: cannot connect: {str(e).splitlines()[0]}") from None
+                client = _connect(Client, scheduler)
             else:
                 cluster = LocalCluster(
                     n_workers=workers or os.cpu_count() or 1,
