@@ -260,12 +260,17 @@ def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path)
     tls = ["--tls-ca-file", cert, "--tls-cert", cert, "--tls-key", key]
     port = _free_port()
     dask_cli = str(Path(sys.executable).parent / "dask")
+    logs = {name: open(tmp_path / f"{name}.log", "w") for name in ("scheduler", "worker")}
     sched = subprocess.Popen([dask_cli, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard",
                               "--protocol", "tls", *tls],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                             stdout=subprocess.DEVNULL, stderr=logs["scheduler"])  # fmt: skip
     address = f"tls://127.0.0.1:{port}"
     worker = subprocess.Popen([dask_cli, "worker", address, "--nworkers", "2", "--nthreads", "1", "--no-dashboard",
-                               *tls], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+                               *tls], stdout=subprocess.DEVNULL, stderr=logs["worker"])  # fmt: skip
+
+    def tails() -> str:  # what the scheduler and the workers said, for a failure's message
+        return " | ".join(f"{k}: " + " / ".join((tmp_path / f"{k}.log").read_text().splitlines()[-4:]) for k in logs)
+
     config = {
         "distributed.comm.tls.ca-file": cert,
         "distributed.comm.tls.client.cert": cert,
@@ -276,7 +281,7 @@ def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path)
         from dask.distributed import Client
 
         with dask.config.set(config):
-            deadline = time.time() + 60
+            deadline = time.time() + 120  # the workers start slowly under ASan on a loaded machine
             while True:
                 try:
                     with Client(address, timeout=5) as c:
@@ -284,7 +289,8 @@ def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path)
                             break
                 except OSError:
                     pass
-                assert time.time() < deadline, "the TLS scheduler and workers did not come up"
+                assert sched.poll() is None and worker.poll() is None, f"a Dask process ended: {tails()}"
+                assert time.time() < deadline, f"the TLS scheduler and workers did not come up: {tails()}"
                 time.sleep(0.5)
             dist = run_batch(spec, tmp_path / "out", scheduler=address, quiet=True)
         np.testing.assert_array_equal(final_states(dist), final_states(df))
@@ -295,6 +301,8 @@ def test_a_tls_scheduler_with_dasks_own_security_configuration(serial, tmp_path)
         for p in (worker, sched):
             p.terminate()
             p.wait(timeout=30)
+        for f in logs.values():
+            f.close()
 
 
 def test_a_batch_of_400_runs_on_two_workers_loses_none(tmp_path):
