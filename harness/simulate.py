@@ -233,8 +233,7 @@ class Session:
                 else:
                     r.set_tau(tau)
                 if ns_grid:
-                    r.time = t_ns(k, step) / 1e9
-                    r.step(t_ns(k + 1, step) / 1e9 - r.time)
+                    r.step_ns(k, step)
                 else:
                     r.step(step)
                 vals = writer.read_outputs(read_into, read_limits) if writer else read_outputs()

@@ -195,8 +195,7 @@ def _coupling(
 
     def step_controller(k: int) -> None:  # [t_k, t_k+1] on the arm's grid (Session.run's ns_grid)
         if coupling == "jacobi":
-            controller.time = t_ns(k, step) / 1e9
-            controller.step(t_ns(k + 1, step) / 1e9 - controller.time)
+            controller.step_ns(k, step)
         else:
             controller.step(step)
 

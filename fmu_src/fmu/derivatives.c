@@ -98,8 +98,7 @@ static int compute(fmu_instance *fi, jacobians *jc)
         for (int j = 0; j < n; ++j) {
             r[j] = D[i * n + j] - Rq[i * n + j];
             r[n + j] = -Rqd[i * n + j];
-            const double c = m->joint[j].effort_limit;
-            r[2 * n + j] = i == j && !(c > 0.0 && !isinf(c) && fabs(fi->tau[j]) >= c);
+            r[2 * n + j] = i == j && !fmu_effort_clipped(fi, j);
         }
         for (int k = 0; k < 6; ++k) r[3 * n + k] = jc->J[k * n + i];
         for (int c = 0; c < nk; ++c) {

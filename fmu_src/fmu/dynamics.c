@@ -106,10 +106,14 @@ int fmu_state_jacobian(fmu_instance *fi, double t, const double *x, double *dq, 
                              fi->at_limit, fi->dir, qdd, dq, dqd, du, du ? du + (size_t)n * n : NULL))
         return -1;
     if (du) /* an actuator at its effort limit: tau beyond it changes nothing */
-        for (int j = 0; j < n; ++j) {
-            const double raw = fi->tau[j], c = fi->model->joint[j].effort_limit;
-            if (c > 0.0 && !isinf(c) && fabs(raw) >= c)
+        for (int j = 0; j < n; ++j)
+            if (fmu_effort_clipped(fi, j))
                 for (int i = 0; i < n; ++i) du[(size_t)i * n + j] = 0.0;
-        }
     return 0;
+}
+
+int fmu_effort_clipped(const fmu_instance *fi, int j)
+{
+    const double c = fi->model->joint[j].effort_limit;
+    return c > 0.0 && !isinf(c) && fabs(fi->tau[j]) >= c;
 }

@@ -210,6 +210,8 @@ int fmu_applied_torque(fmu_instance *fi, double t, const double *q, double *out)
 /* The joints stuck by friction or on a stop. */
 int fmu_count_locked(const fmu_instance *fi);
 int fmu_state_jacobian(fmu_instance *fi, double t, const double *x, double *dq, double *dqd, double *qdd, double *du);
+/* Actuator j's torque input is at or beyond its effort limit (clipped: d tau_applied / d tau_j = 0). */
+int fmu_effort_clipped(const fmu_instance *fi, int j);
 
 /* events.c: the modes' event indicators and events */
 double fmu_start_velocity(const fmu_instance *fi);

@@ -25,11 +25,7 @@ static int count_ok(fmu_instance *fi, const char *fn, size_t got, size_t want, c
                 (unsigned long long)got, (unsigned long long)want);
         return 0;
     }
-    if (want && !array) {
-        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "%s: NULL array for %llu values", fn, (unsigned long long)want);
-        return 0;
-    }
-    return 1;
+    return fmu_arrays_given(fi, fn, want, array, array);
 }
 
 static void state_vector(const fmu_instance *fi, double *x)

@@ -376,6 +376,13 @@ class Runner:
         self._check("do_step", status)
         self.time += h
 
+    def step_ns(self, k: int, h: float) -> None:
+        """Step k on libcosim's clock: [t_k, t_k+1] with t_k = (k h in integer ns) / 1e9 (the running sum of h
+        drifts from it in the last bits, which moves CVODE's path)."""
+        ns = round(h * 1e9)
+        self.time = k * ns / 1e9
+        self.step((k + 1) * ns / 1e9 - self.time)
+
     def reset(self) -> None:
         self._call(self.fmu.reset)
         self.time = 0.0
