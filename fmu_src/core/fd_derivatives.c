@@ -65,17 +65,21 @@ int manip_wrench_torque_derivative(manip_model *m, const double *q, const double
     return MANIP_OK;
 }
 
-/* Columns of X (n x cols, row-major, leading dimension ld) replaced on the free rows by M_FF^-1 (sign X_F),
- * and set to 0 on the locked rows. */
-static void solve_free(const double *L, const int *F, int nf, int n, double sign, double *X, int cols, int ld)
+/* The right-hand sides -(d ID/dx)_F of M_FF dqdd_F/dx = -(d ID/dx)_F side by side: a block of the packed
+ * nf x cols matrix B (row-major, free rows only) from column c0, sign X_F for an n x w block X (leading
+ * dimension ld); after the solve, back into X with 0 on the locked rows. */
+static void pack_rows(const double *X, int w, int ld, double sign, const int *F, int nf, double *B, int cols, int c0)
 {
-    double x[MANIP_MAX_DOF];
-    for (int c = 0; c < cols; ++c) {
-        for (int a = 0; a < nf; ++a) x[a] = sign * X[(size_t)F[a] * ld + c];
-        chol_solve(L, nf, nf, x);
-        for (int i = 0; i < n; ++i) X[(size_t)i * ld + c] = 0.0;
-        for (int a = 0; a < nf; ++a) X[(size_t)F[a] * ld + c] = x[a];
-    }
+    for (int a = 0; a < nf; ++a)
+        for (int c = 0; c < w; ++c) B[(size_t)a * cols + c0 + c] = sign * X[(size_t)F[a] * ld + c];
+}
+
+static void unpack_rows(const double *B, int cols, int c0, const int *F, int nf, int n, double *X, int w, int ld)
+{
+    for (int i = 0; i < n; ++i)
+        for (int c = 0; c < w; ++c) X[(size_t)i * ld + c] = 0.0;
+    for (int a = 0; a < nf; ++a)
+        for (int c = 0; c < w; ++c) X[(size_t)F[a] * ld + c] = B[(size_t)a * cols + c0 + c];
 }
 
 int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, const double *tau, const double *w,
@@ -90,25 +94,38 @@ int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, cons
     const int n = m->n;
     int has_w = 0;
     for (int k = 0; w && k < 6; ++k) has_w |= w[k] != 0.0;
-    double J[6 * MANIP_MAX_DOF], tau_app[MANIP_MAX_DOF], tau_f[MANIP_MAX_DOF];
+    double J[6 * MANIP_MAX_DOF], tau_app[MANIP_MAX_DOF];
     if ((has_w || dqdd_dw) && (rc = manip_jacobian(m, q, 0, J))) return rc;
     for (int i = 0; i < n; ++i) {
         tau_app[i] = tau[i];
         if (has_w)
             for (int r = 0; r < 6; ++r) tau_app[i] += J[r * n + i] * w[r];
     }
-    if ((rc = manip_constrained_solve(m, q, qd, tau_app, friction_kind, stuck, at_limit, dir, qdd, tau_f, NULL)))
-        return rc;
-    if (!dqdd_dq && !dqdd_dqd && !dqdd_dtau && !dqdd_dw) return MANIP_OK;
-
+    /* qdd from M_FF qdd_F = tau_F - tau_f,F(qd) - h_F(q, qd), qdd_S = 0 (what manip_constrained_solve's locked
+     * ABA gives), by the Cholesky factor of M_FF, which the derivatives below need anyway */
     int F[MANIP_MAX_DOF], nf = 0;
     for (int i = 0; i < n; ++i)
         if (!((stuck && stuck[i]) || (at_limit && at_limit[i]))) F[nf++] = i;
+    double *M = work_S(m), *L = M + (size_t)n * n, *B = L + (size_t)n * n, h[MANIP_MAX_DOF], b_F[MANIP_MAX_DOF];
+    if ((rc = manip_mass_matrix(m, q, M))) return rc;
+    for (int a = 0; a < nf; ++a)
+        for (int b = 0; b < nf; ++b) L[a * nf + b] = M[(size_t)F[a] * n + F[b]];
+    if (nf && chol_factor(L, nf, nf))
+        return manip_fail(m, MANIP_ESINGULAR, "fd derivatives: the free joints' mass matrix is not positive definite");
+    manip_rnea_pass(m, q, qd, NULL, 1.0, h); /* h = V + G */
+    for (int a = 0; a < nf; ++a) {
+        const int i = F[a];
+        b_F[a] = tau_app[i] - h[i] - manip_free_friction(&m->joint[i].friction, friction_kind, qd[i], dir ? dir[i] : 0.0);
+    }
+    chol_solve(L, nf, nf, b_F);
+    for (int i = 0; i < n; ++i) qdd[i] = 0.0;
+    for (int a = 0; a < nf; ++a) qdd[F[a]] = b_F[a];
+    if (!dqdd_dq && !dqdd_dqd && !dqdd_dtau && !dqdd_dw) return MANIP_OK;
+
     if ((dqdd_dq || dqdd_dqd) && (rc = manip_rnea_derivatives(m, q, qd, qdd, dqdd_dq, dqdd_dqd))) return rc;
-    double *M = work_S(m), *L = M + (size_t)n * n; /* after the solve, which used work_S */
-    if (dqdd_dq && has_w) { /* d ID/dq = d RNEA/dq - d(J^T w)/dq */
-        if ((rc = manip_wrench_torque_derivative(m, q, w, L))) return rc;
-        for (size_t k = 0; k < (size_t)n * n; ++k) dqdd_dq[k] -= L[k];
+    if (dqdd_dq && has_w) { /* d ID/dq = d RNEA/dq - d(J^T w)/dq (B as scratch before the solve) */
+        if ((rc = manip_wrench_torque_derivative(m, q, w, B))) return rc;
+        for (size_t k = 0; k < (size_t)n * n; ++k) dqdd_dq[k] -= B[k];
     }
     if (dqdd_dqd)
         for (int a = 0; a < nf; ++a) {
@@ -116,22 +133,25 @@ int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, cons
             dqdd_dqd[(size_t)i * n + i] += manip_friction_slope(&m->joint[i].friction, friction_kind, qd[i],
                                                                 dir ? dir[i] : 0.0);
         }
-    if ((rc = manip_mass_matrix(m, q, M))) return rc;
-    for (int a = 0; a < nf; ++a)
-        for (int b = 0; b < nf; ++b) L[a * nf + b] = M[(size_t)F[a] * n + F[b]];
-    if (nf && chol_factor(L, nf, nf))
-        return manip_fail(m, MANIP_ESINGULAR, "fd derivatives: the free joints' mass matrix is not positive definite");
-    if (dqdd_dq) solve_free(L, F, nf, n, -1.0, dqdd_dq, n, n);
-    if (dqdd_dqd) solve_free(L, F, nf, n, -1.0, dqdd_dqd, n, n);
-    if (dqdd_dtau) { /* d ID/dtau = -I: columns of the identity, a locked joint's torque moves only its reaction */
+    /* every right-hand side in one n_F x cols block, solved by rows (chol_solve_rows):
+     * [-dID/dq | -dID/dqd | I (d ID/dtau = -I) | J^T (d ID/dw = -J^T)] on the free rows */
+    double T[MANIP_MAX_DOF * 6];
+    const int c_dq = 0, c_dqd = c_dq + (dqdd_dq ? n : 0), c_dtau = c_dqd + (dqdd_dqd ? n : 0);
+    const int c_dw = c_dtau + (dqdd_dtau ? n : 0), cols = c_dw + (dqdd_dw ? 6 : 0);
+    if (dqdd_dq) pack_rows(dqdd_dq, n, n, -1.0, F, nf, B, cols, c_dq);
+    if (dqdd_dqd) pack_rows(dqdd_dqd, n, n, -1.0, F, nf, B, cols, c_dqd);
+    if (dqdd_dtau) /* a locked joint's torque moves only its reaction: the identity's free rows */
+        for (int a = 0; a < nf; ++a)
+            for (int j = 0; j < n; ++j) B[(size_t)a * cols + c_dtau + j] = F[a] == j;
+    if (dqdd_dw) {
         for (int i = 0; i < n; ++i)
-            for (int j = 0; j < n; ++j) dqdd_dtau[(size_t)i * n + j] = i == j; /* locked rows: not read */
-        solve_free(L, F, nf, n, 1.0, dqdd_dtau, n, n);
+            for (int r = 0; r < 6; ++r) T[i * 6 + r] = J[r * n + i];
+        pack_rows(T, 6, 6, 1.0, F, nf, B, cols, c_dw);
     }
-    if (dqdd_dw) { /* d ID/dw = -J^T */
-        for (int i = 0; i < n; ++i)
-            for (int r = 0; r < 6; ++r) dqdd_dw[(size_t)i * 6 + r] = J[r * n + i];
-        solve_free(L, F, nf, n, 1.0, dqdd_dw, 6, 6);
-    }
+    chol_solve_rows(L, nf, nf, B, cols, cols);
+    if (dqdd_dq) unpack_rows(B, cols, c_dq, F, nf, n, dqdd_dq, n, n);
+    if (dqdd_dqd) unpack_rows(B, cols, c_dqd, F, nf, n, dqdd_dqd, n, n);
+    if (dqdd_dtau) unpack_rows(B, cols, c_dtau, F, nf, n, dqdd_dtau, n, n);
+    if (dqdd_dw) unpack_rows(B, cols, c_dw, F, nf, n, dqdd_dw, 6, 6);
     return MANIP_OK;
 }

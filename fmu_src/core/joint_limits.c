@@ -21,15 +21,6 @@ double manip_clip_effort(const manip_joint *J, double tau)
     return tau > c ? c : (tau < -c ? -c : tau);
 }
 
-static double free_friction(const manip_friction *f, int kind, double qd, double dir)
-{
-    switch (kind) {
-    case MANIP_FRICTION_NONE: return 0.0;
-    case MANIP_FRICTION_SMOOTH: return manip_friction_smooth(f, qd);
-    default: return manip_friction_mode(f, qd, dir);
-    }
-}
-
 int manip_constrained_solve(manip_model *m, const double *q, const double *qd, const double *tau, int friction_kind,
                             const int *stuck, const int *at_limit, const double *dir, double *qdd, double *tau_f,
                             double *tau_limit)
@@ -46,7 +37,7 @@ int manip_constrained_solve(manip_model *m, const double *q, const double *qd, c
         tau_f[i] = 0.0;
         if (tau_limit) tau_limit[i] = 0.0;
         if (!locked[i]) {
-            tau_f[i] = free_friction(&m->joint[i].friction, friction_kind, qd[i], dir ? dir[i] : 0.0);
+            tau_f[i] = manip_free_friction(&m->joint[i].friction, friction_kind, qd[i], dir ? dir[i] : 0.0);
             tnet[i] -= tau_f[i];
         }
     }

@@ -4,6 +4,7 @@
 #include "linalg.h"
 
 #include <math.h>
+#include <stddef.h>
 
 int chol_factor(double *A, int n, int lda)
 {
@@ -33,6 +34,28 @@ void chol_solve(const double *L, int n, int lda, double *b)
         double s = b[i];
         for (int k = i + 1; k < n; ++k) s -= L[k * lda + i] * b[k];
         b[i] = s / L[i * lda + i];
+    }
+}
+
+void chol_solve_rows(const double *L, int n, int lda, double *X, int cols, int ldx)
+{
+    for (int i = 0; i < n; ++i) { /* L Y = B: row i -= L_ik row k, k < i */
+        double *xi = X + (size_t)i * ldx;
+        for (int k = 0; k < i; ++k) {
+            const double l = L[i * lda + k], *xk = X + (size_t)k * ldx;
+            for (int c = 0; c < cols; ++c) xi[c] -= l * xk[c];
+        }
+        const double inv = 1.0 / L[i * lda + i];
+        for (int c = 0; c < cols; ++c) xi[c] *= inv;
+    }
+    for (int i = n - 1; i >= 0; --i) { /* L^T X = Y: row i -= L_ki row k, k > i */
+        double *xi = X + (size_t)i * ldx;
+        for (int k = i + 1; k < n; ++k) {
+            const double l = L[k * lda + i], *xk = X + (size_t)k * ldx;
+            for (int c = 0; c < cols; ++c) xi[c] -= l * xk[c];
+        }
+        const double inv = 1.0 / L[i * lda + i];
+        for (int c = 0; c < cols; ++c) xi[c] *= inv;
     }
 }
 

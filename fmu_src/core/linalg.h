@@ -9,6 +9,9 @@
 int chol_factor(double *A, int n, int lda);
 /* Solve L L^T x = b in place (b overwritten by x). */
 void chol_solve(const double *L, int n, int lda, double *b);
+/* Solve L L^T X = B in place for the n x cols row-major B (leading dimension ldx): whole rows at a time, so
+ * that the inner loops run along the columns. */
+void chol_solve_rows(const double *L, int n, int lda, double *X, int cols, int ldx);
 /* LU with partial pivoting, in place. Returns 0 or k+1 for a zero pivot. */
 int lu_factor(double *A, int n, int *piv);
 /* Solve A x = b with the LU factors (b overwritten). */

@@ -50,11 +50,22 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
     }
 }
 
-/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n
- * (rnea.c's comment); qd and qdd may be NULL (zero). */
-#define MANIP_RNEA_SLOT 27
+/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n and
+ * four intermediates (rnea.c's comment); qd and qdd may be NULL (zero). */
+#define MANIP_RNEA_SLOT 39
 void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
                      double *tau);
+
+/* A joint's friction torque while it moves under model `kind` (manip_friction_model; stick-slip: in the
+ * sliding mode dir). */
+static inline double manip_free_friction(const manip_friction *f, int kind, double qd, double dir)
+{
+    switch (kind) {
+    case MANIP_FRICTION_NONE: return 0.0;
+    case MANIP_FRICTION_SMOOTH: return manip_friction_smooth(f, qd);
+    default: return manip_friction_mode(f, qd, dir);
+    }
+}
 
 /* World pose of every body frame: Rw[9 i], pw[3 i]. */
 void manip_body_poses(manip_model *m, const double *q, double *Rw, double *pw);

@@ -45,19 +45,14 @@ static void tangent_column(manip_model *m, const double *qd, int j, int by_q, do
     }
     for (int i = j; i < n; ++i) {
         const manip_body *b = &m->body[i];
-        const double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12;
+        const double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *acc = R + 27, *t = R + 30, *t2 = R + 33;
+        const double *Iw = R + 36;
         const double *w = i ? ws + SLOT * (i - 1) + 12 : zero, *dw = i ? ws + SLOT * (i - 1) + 15 : zero;
-        double dv0[3];
-        const double *dv = i ? ws + SLOT * (i - 1) + 18 : (v3_scale(dv0, m->gravity, -1.0), dv0);
         const int moving = by_q && i == j; /* this frame's R, P vary */
         const double *dR = dRj, *dP = moving ? dPj : zero;
         const double dqd = !by_q && i == j ? 1.0 : 0.0;
         /* acc = dv + dw x P + w x (w x P), and its tangent */
-        double t[3], acc[3], gt[3], gacc[3];
-        v3_cross(t, w, P);
-        v3_cross(acc, w, t);
-        v3_cross_add(acc, dw, P);
-        v3_add(acc, acc, dv);
+        double gt[3], gacc[3];
         v3_cross(gt, gw, P);
         v3_cross_add(gt, w, dP);
         v3_copy(gacc, gdv);
@@ -86,15 +81,13 @@ static void tangent_column(manip_model *m, const double *qd, int j, int by_q, do
             ndv[1] -= 2.0 * (nw[0] * qdi + wi[0] * dqd);
         }
         /* F = m dv + dw x mc + w x (w x mc),  N = Ic dw + w x Ic w + c x F */
-        double *gf = df + 3 * i, *gn = dn + 3 * i, t2[3], gt2[3], Iw[3], Igw[3];
-        v3_cross(t2, wi, b->mcom);
+        double *gf = df + 3 * i, *gn = dn + 3 * i, gt2[3], Igw[3];
         v3_cross(gt2, nw, b->mcom);
         v3_cross(gf, nw, t2);
         v3_cross_add(gf, wi, gt2);
         v3_cross_add(gf, ndw, b->mcom);
         gf[0] += b->mass * ndv[0]; gf[1] += b->mass * ndv[1]; gf[2] += b->mass * ndv[2];
         m3_mul_v(gn, b->Ic, ndw);
-        m3_mul_v(Iw, b->Ic, wi);
         m3_mul_v(Igw, b->Ic, nw);
         v3_cross_add(gn, nw, Iw);
         v3_cross_add(gn, wi, Igw);
