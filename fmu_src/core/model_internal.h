@@ -50,9 +50,9 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
     }
 }
 
-/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n and
- * four intermediates (rnea.c's comment); qd and qdd may be NULL (zero). */
-#define MANIP_RNEA_SLOT 39
+/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n
+ * (rnea.c's comment); qd and qdd may be NULL (zero). */
+#define MANIP_RNEA_SLOT 27
 void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
                      double *tau);
 

@@ -19,8 +19,7 @@
 #include "model_internal.h"
 
 /* Per-body slots in work_K (MANIP_RNEA_SLOT): R 9, P 3, w 3, dw 3, dv 3 (after the joint terms), f 3, n 3
- * (the totals, after the inward pass), and the intermediates acc 3 (before R^T), w_{i-1} x P 3, w x mc 3,
- * Ic w 3: rnea_derivatives.c differentiates along them. */
+ * (the totals, after the inward pass): rnea_derivatives.c differentiates along them. */
 enum { SLOT = MANIP_RNEA_SLOT };
 
 void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
@@ -34,10 +33,10 @@ void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const do
     for (int i = 0; i < n; ++i) {
         const manip_body *b = &m->body[i];
         double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *dwi = R + 15, *f = R + 21, *nn = R + 24;
-        double *acc = R + 27, *t = R + 30, *wc_ = R + 33, *Iw = R + 36;
         const double qdi = qd ? qd[i] : 0.0, qddi = qdd ? qdd[i] : 0.0;
         body_local(b, q[i], R, P);
 
+        double t[3], acc[3];
         v3_cross(t, w, P);
         v3_cross(acc, w, t);
         v3_cross_add(acc, dw, P);
@@ -60,9 +59,9 @@ void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const do
         v3_copy(R + 18, dv);
 
         /* F = m dv_C = m dv + dw x (m c) + w x (w x m c);  N = Ic dw + w x Ic w */
-        double wc[3];
-        v3_cross(wc_, w, b->mcom);
-        v3_cross(f, w, wc_);
+        double wc[3], Iw[3];
+        v3_cross(t, w, b->mcom);
+        v3_cross(f, w, t);
         v3_cross_add(f, dw, b->mcom);
         f[0] += b->mass * dv[0]; f[1] += b->mass * dv[1]; f[2] += b->mass * dv[2];
         m3_mul_v(nn, b->Ic, dw);

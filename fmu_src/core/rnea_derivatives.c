@@ -1,119 +1,75 @@
 /*
- * rnea_derivatives.c: the partial derivatives of inverse dynamics, dtau/dq and dtau/dqd, exactly, by
- * differentiating each line of the Newton-Euler recursion of rnea.c along one coordinate at a time (forward
- * mode; Carpentier & Mansard, RSS 2018, obtain the same derivatives by a spatial-algebra recursion).
- * Joint j moves frame j alone (Craig's ^{j-1}R_j(q_j), ^{j-1}P_j(q_j), body_local):
- *   revolute:   d ^{j-1}R_j / dq_j = ^{j-1}R_j [z]x,   d ^{j-1}P_j / dq_j = 0
- *   prismatic:  d ^{j-1}R_j / dq_j = 0,                d ^{j-1}P_j / dq_j = ^{j-1}R_j z
- * so along q_j or qd_j the outward quantities of bodies i < j are constant: per coordinate the outward pass
- * runs over bodies j..n and the inward pass over all, O(n) each, O(n^2) for the 2 n columns.
- * dtau/dqdd is the mass matrix (crba.c); the armature term adds nothing to dtau/dq or dtau/dqd.
+ * rnea_derivatives.c: the partial derivatives of inverse dynamics, dtau/dq and dtau/dqd, by the recursion of
+ * Carpentier & Mansard, "Analytical derivatives of rigid body dynamics algorithms" (RSS 2018): one outward and
+ * one inward pass in spatial algebra, every quantity in the base frame (Featherstone's 6-vectors, angular part
+ * first, about the base origin), O(n) per body plus four 6-vector products per pair of joints.
+ *
+ * Outward (lambda = i - 1; v_-1 = 0, a_-1 = (0, -g)):
+ *   S_i     the joint's motion subspace: (z_i, p_i x z_i) revolute, (0, z_i) prismatic
+ *   psi_i   = v_lambda x S_i                           (d v_k / d q_i, non-rotating part)
+ *   alpha_i = a_lambda x S_i + v_lambda x psi_i        (d a_k / d q_i, non-rotating part)
+ *   v_i = v_lambda + S_i qd_i,  a_i = a_lambda + S_i qdd_i + psi_i qd_i
+ *   f_i = I_i a_i + v_i x* I_i v_i
+ * Along q_j every body k >= j turns with S_j, and its motion gains the non-rotating parts:
+ *   d v_k = S_j x v_k + psi_j,  d a_k = S_j x a_k + psi_j x v_k + alpha_j,  d I_k = S_j x* I_k - I_k S_j x
+ *   => d f_k / d q_j  = S_j x* f_k + I_k alpha_j + B_k psi_j
+ *      d f_k / d qd_j = 2 I_k psi_j + B_k S_j,     B_k x = I_k (x x v_k) + x x* (I_k v_k) + v_k x* (I_k x)
+ * and tau_i = S_i . F_i with F_i, Y_i, B^_i the sums of f_k, I_k, B_k over k >= i. Inward, for j <= i (S_i
+ * turns with S_j too, and (S_j x S_i) . F_i cancels S_i . (S_j x* F_i)):
+ *   d tau_i / d q_j  = (Y_i S_i) . alpha_j + (B^_i^T S_i) . psi_j
+ *   d tau_i / d qd_j = 2 (Y_i S_i) . psi_j + (B^_i^T S_i) . S_j
+ * and for j > i (S_i is fixed, F_i changes as F_j does):
+ *   d tau_i / d q_j  = S_i . (S_j x* F_j + Y_j alpha_j + B^_j psi_j)
+ *   d tau_i / d qd_j = S_i . (2 Y_j psi_j + B^_j S_j).
+ * B_k = C_k + C_k^T + H(I_k v_k) with C_k = (v_k x*) I_k and H(h) x = x x* h, so B^ is kept as the sums of C_k
+ * and of the momenta. dtau/dqdd is the mass matrix (crba.c); the armature term adds nothing here.
  */
 #include "model_internal.h"
 
-enum { SLOT = MANIP_RNEA_SLOT }; /* rnea.c's per-body slots: R, P, w, dw, dv, f, n */
+/* Per-body slots in work_K: S 6, psi 6, alpha 6, v 6, f 6, the inertia about the base origin (mass 1, first
+ * moment h = m c 3, rotational inertia Ibar 9). */
+enum { SLOT = 48, O_S = 0, O_PSI = 6, O_ALPHA = 12, O_V = 18, O_F = 24, O_MASS = 30, O_H = 31, O_IBAR = 34 };
 
-/* d ^{j-1}R_j and d ^{j-1}P_j along q_j (see the file's comment). */
-static void frame_tangent(const manip_body *b, const double *R, double *dR, double *dP)
+/* Spatial inertia (mass, h, Ibar) about the origin acting on a motion x = (w, v): (Ibar w + h x v, m v - h x w). */
+static void inertia_apply(double mass, const double *h, const double *Ibar, const double *x, double *out)
 {
-    if (b->type == MANIP_REVOLUTE) { /* R [z]x: columns (R e_y, -R e_x, 0) */
-        for (int r = 0; r < 3; ++r) {
-            dR[3 * r] = R[3 * r + 1];
-            dR[3 * r + 1] = -R[3 * r];
-            dR[3 * r + 2] = 0.0;
-        }
-        v3_set(dP, 0, 0, 0);
-    } else {
-        memset(dR, 0, 9 * sizeof(double));
-        v3_set(dP, R[2], R[5], R[8]);
-    }
+    m3_mul_v(out, Ibar, x);
+    v3_cross_add(out, h, x + 3);
+    double t[3];
+    v3_cross(t, h, x);
+    for (int k = 0; k < 3; ++k) out[3 + k] = mass * x[3 + k] - t[k];
 }
 
-/* Column j of dtau/dq (by_q) or of dtau/dqd: the tangent of the recursion (df, dn: 3 n scratch each). */
-static void tangent_column(manip_model *m, const double *qd, int j, int by_q, double *df, double *dn, double *col,
-                           int ld)
+/* Motion cross motion: a x b = (wa x wb, wa x vb + va x wb). */
+static void motion_cross(const double *a, const double *b, double *out)
 {
-    const int n = m->n;
-    const double *ws = work_K(m);
-    const double zero[3] = {0, 0, 0};
-    double gw[3] = {0, 0, 0}, gdw[3] = {0, 0, 0}, gdv[3] = {0, 0, 0}; /* tangents of the parent's w, dw, dv */
-    double dRj[9], dPj[3];
-    frame_tangent(&m->body[j], ws + SLOT * j, dRj, dPj);
-    for (int i = 0; i < j; ++i) {
-        v3_set(df + 3 * i, 0, 0, 0);
-        v3_set(dn + 3 * i, 0, 0, 0);
-    }
-    for (int i = j; i < n; ++i) {
-        const manip_body *b = &m->body[i];
-        const double *R = ws + SLOT * i, *P = R + 9, *wi = R + 12, *acc = R + 27, *t = R + 30, *t2 = R + 33;
-        const double *Iw = R + 36;
-        const double *w = i ? ws + SLOT * (i - 1) + 12 : zero, *dw = i ? ws + SLOT * (i - 1) + 15 : zero;
-        const int moving = by_q && i == j; /* this frame's R, P vary */
-        const double *dR = dRj, *dP = moving ? dPj : zero;
-        const double dqd = !by_q && i == j ? 1.0 : 0.0;
-        /* acc = dv + dw x P + w x (w x P), and its tangent */
-        double gt[3], gacc[3];
-        v3_cross(gt, gw, P);
-        v3_cross_add(gt, w, dP);
-        v3_copy(gacc, gdv);
-        v3_cross_add(gacc, gdw, P);
-        v3_cross_add(gacc, dw, dP);
-        v3_cross_add(gacc, gw, t);
-        v3_cross_add(gacc, w, gt);
-        /* dv_i = R^T acc, w' = R^T w, dw' = R^T dw */
-        double nw[3], ndw[3], ndv[3], tmp[3];
-        m3t_mul_v(ndv, R, gacc);
-        m3t_mul_v(nw, R, gw);
-        m3t_mul_v(ndw, R, gdw);
-        if (moving) {
-            m3t_mul_v(tmp, dR, acc); v3_add(ndv, ndv, tmp);
-            m3t_mul_v(tmp, dR, w); v3_add(nw, nw, tmp);
-            m3t_mul_v(tmp, dR, dw); v3_add(ndw, ndw, tmp);
-        }
-        const double qdi = qd[i];
-        if (b->type == MANIP_REVOLUTE) { /* w' = w_i - qd z, the primal before the joint terms */
-            const double wp0 = wi[0], wp1 = wi[1];
-            ndw[0] += nw[1] * qdi + wp1 * dqd;
-            ndw[1] -= nw[0] * qdi + wp0 * dqd;
-            nw[2] += dqd;
-        } else {
-            ndv[0] += 2.0 * (nw[1] * qdi + wi[1] * dqd);
-            ndv[1] -= 2.0 * (nw[0] * qdi + wi[0] * dqd);
-        }
-        /* F = m dv + dw x mc + w x (w x mc),  N = Ic dw + w x Ic w + c x F */
-        double *gf = df + 3 * i, *gn = dn + 3 * i, gt2[3], Igw[3];
-        v3_cross(gt2, nw, b->mcom);
-        v3_cross(gf, nw, t2);
-        v3_cross_add(gf, wi, gt2);
-        v3_cross_add(gf, ndw, b->mcom);
-        gf[0] += b->mass * ndv[0]; gf[1] += b->mass * ndv[1]; gf[2] += b->mass * ndv[2];
-        m3_mul_v(gn, b->Ic, ndw);
-        m3_mul_v(Igw, b->Ic, nw);
-        v3_cross_add(gn, nw, Iw);
-        v3_cross_add(gn, wi, Igw);
-        v3_cross_add(gn, b->com, gf);
-        v3_copy(gw, nw);
-        v3_copy(gdw, ndw);
-        v3_copy(gdv, ndv);
-    }
-    for (int i = n - 1; i >= 0; --i) {
-        double *gf = df + 3 * i, *gn = dn + 3 * i;
-        if (i + 1 < n) { /* f_i += R_c f_c,  n_i += R_c n_c + P_c x R_c f_c */
-            const double *Rc = ws + SLOT * (i + 1), *Pc = Rc + 9, *fc = Rc + 21, *nc = Rc + 24;
-            double Rf[3], gRf[3], gRn[3], tmp[3];
-            m3_mul_v(Rf, Rc, fc);
-            m3_mul_v(gRf, Rc, gf + 3);
-            m3_mul_v(gRn, Rc, gn + 3);
-            if (by_q && i + 1 == j) {
-                m3_mul_v(tmp, dRj, fc); v3_add(gRf, gRf, tmp);
-                m3_mul_v(tmp, dRj, nc); v3_add(gRn, gRn, tmp);
-                v3_cross_add(gn, dPj, Rf);
-            }
-            v3_add(gf, gf, gRf);
-            v3_add(gn, gn, gRn);
-            v3_cross_add(gn, Pc, gRf);
-        }
-        col[(size_t)i * ld] = m->body[i].type == MANIP_REVOLUTE ? gn[2] : gf[2];
+    v3_cross(out, a, b);
+    v3_cross(out + 3, a, b + 3);
+    v3_cross_add(out + 3, a + 3, b);
+}
+
+/* Motion cross force: a x* f = (wa x n + va x f, wa x f), f = (n, f). */
+static void force_cross(const double *a, const double *f, double *out)
+{
+    v3_cross(out, a, f);
+    v3_cross_add(out, a + 3, f + 3);
+    v3_cross(out + 3, a, f + 3);
+}
+
+static double dot6(const double *a, const double *b)
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] + a[4] * b[4] + a[5] * b[5];
+}
+
+/* C += (v x*) I (6 x 6, row-major), column by column: (v x*) (I e_c). */
+static void add_cross_inertia(const double *v, double mass, const double *h, const double *Ibar, double *C)
+{
+    for (int c = 0; c < 6; ++c) {
+        double e[6] = {0, 0, 0, 0, 0, 0}, col[6], vcol[6];
+        e[c] = 1.0;
+        inertia_apply(mass, h, Ibar, e, col);
+        force_cross(v, col, vcol);
+        for (int r = 0; r < 6; ++r) C[r * 6 + c] += vcol[r];
     }
 }
 
@@ -125,11 +81,115 @@ int manip_rnea_derivatives(manip_model *m, const double *q, const double *qd, co
     if (!rc) rc = manip_check_ready(m, qdd, m->n, "qdd");
     if (rc) return rc;
     const int n = m->n;
-    double df[3 * MANIP_MAX_DOF], dn[3 * MANIP_MAX_DOF], tau[MANIP_MAX_DOF];
-    manip_rnea_pass(m, q, qd, qdd, 1.0, tau); /* the primal values along which the tangents run */
-    for (int j = 0; j < n; ++j) {
-        if (dtau_dq) tangent_column(m, qd, j, 1, df, dn, dtau_dq + j, n);
-        if (dtau_dqd) tangent_column(m, qd, j, 0, df, dn, dtau_dqd + j, n);
+    double *ws = work_K(m);
+    double Rw[9], pw[3], v[6] = {0, 0, 0, 0, 0, 0}, a[6] = {0, 0, 0, 0, 0, 0};
+    m3_identity(Rw);
+    v3_set(pw, 0, 0, 0);
+    v3_scale(a + 3, m->gravity, -1.0);
+
+    for (int i = 0; i < n; ++i) { /* outward */
+        const manip_body *b = &m->body[i];
+        double *s = ws + SLOT * i, *S = s + O_S, *psi = s + O_PSI, *alpha = s + O_ALPHA, *vi = s + O_V, *f = s + O_F;
+        double *h = s + O_H, *Ibar = s + O_IBAR, R[9], P[3], Rn[9], pn[3];
+        body_local(b, q[i], R, P);
+        tf_compose(Rn, pn, Rw, pw, R, P);
+        memcpy(Rw, Rn, sizeof Rn);
+        v3_copy(pw, pn);
+        const double z[3] = {Rw[2], Rw[5], Rw[8]};
+        if (b->type == MANIP_REVOLUTE) {
+            v3_copy(S, z);
+            v3_cross(S + 3, pw, z);
+        } else {
+            v3_set(S, 0, 0, 0);
+            v3_copy(S + 3, z);
+        }
+        double t[6];
+        motion_cross(v, S, psi);
+        motion_cross(a, S, alpha);
+        motion_cross(v, psi, t);
+        for (int k = 0; k < 6; ++k) {
+            alpha[k] += t[k];
+            v[k] += S[k] * qd[i];
+            a[k] += S[k] * qdd[i] + psi[k] * qd[i];
+        }
+        memcpy(vi, v, sizeof v);
+        /* inertia about the base origin: c = p + R com, Ibar = R Ic R^T - m [c]x^2 */
+        double c[3], Ic[9];
+        m3_mul_v(c, Rw, b->com);
+        v3_add(c, c, pw);
+        m3_congruence(Ic, Rw, b->Ic);
+        const double mass = b->mass, cc = v3_dot(c, c);
+        s[O_MASS] = mass;
+        v3_scale(h, c, mass);
+        for (int r = 0; r < 3; ++r)
+            for (int k = 0; k < 3; ++k) Ibar[3 * r + k] = Ic[3 * r + k] + mass * ((r == k ? cc : 0.0) - c[r] * c[k]);
+        /* f = I a + v x* (I v) */
+        double mom[6];
+        inertia_apply(mass, h, Ibar, a, f);
+        inertia_apply(mass, h, Ibar, v, mom);
+        force_cross(v, mom, t);
+        for (int k = 0; k < 6; ++k) f[k] += t[k];
+    }
+
+    /* inward: F, Y (mass, h, Ibar), C^ = sum of (v_k x*) I_k and H^ = sum of the momenta I_k v_k, over k >= i */
+    double F[6] = {0, 0, 0, 0, 0, 0}, Ym = 0.0, Yh[3] = {0, 0, 0}, YI[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    double C[36] = {0}, Hm[6] = {0, 0, 0, 0, 0, 0};
+    for (int i = n - 1; i >= 0; --i) {
+        const double *s = ws + SLOT * i, *S = s + O_S, *psi = s + O_PSI, *alpha = s + O_ALPHA, *vi = s + O_V;
+        const double *f = s + O_F, *h = s + O_H, *Ibar = s + O_IBAR, mass = s[O_MASS];
+        double mom[6];
+        inertia_apply(mass, h, Ibar, vi, mom);
+        add_cross_inertia(vi, mass, h, Ibar, C);
+        for (int k = 0; k < 6; ++k) {
+            F[k] += f[k];
+            Hm[k] += mom[k];
+        }
+        Ym += mass;
+        v3_add(Yh, Yh, h);
+        for (int k = 0; k < 9; ++k) YI[k] += Ibar[k];
+
+        /* u = Y S;  CS = C^ S, CtS = C^T S;  S x* H^;  w = B^^T S = CtS + CS - S x* H^ (H antisymmetric) */
+        double u[6], CS[6], CtS[6], SH[6], w[6], Bpsi[6], BS[6];
+        inertia_apply(Ym, Yh, YI, S, u);
+        force_cross(S, Hm, SH);
+        for (int r = 0; r < 6; ++r) {
+            double cs = 0.0, cts = 0.0, cp = 0.0, ctp = 0.0;
+            for (int k = 0; k < 6; ++k) {
+                cs += C[r * 6 + k] * S[k];
+                cts += C[k * 6 + r] * S[k];
+                cp += C[r * 6 + k] * psi[k];
+                ctp += C[k * 6 + r] * psi[k];
+            }
+            CS[r] = cs;
+            CtS[r] = cts;
+            Bpsi[r] = cp + ctp;
+        }
+        double psiH[6];
+        force_cross(psi, Hm, psiH);
+        for (int r = 0; r < 6; ++r) {
+            w[r] = CtS[r] + CS[r] - SH[r];
+            BS[r] = CS[r] + CtS[r] + SH[r];
+            Bpsi[r] += psiH[r];
+        }
+        /* rows i, columns j <= i */
+        for (int j = 0; j <= i; ++j) {
+            const double *sj = ws + SLOT * j;
+            if (dtau_dq) dtau_dq[(size_t)i * n + j] = dot6(u, sj + O_ALPHA) + dot6(w, sj + O_PSI);
+            if (dtau_dqd) dtau_dqd[(size_t)i * n + j] = 2.0 * dot6(u, sj + O_PSI) + dot6(w, sj + O_S);
+        }
+        if (i == 0) break;
+        /* column i, rows k < i: Phi = S x* F + Y alpha + B^ psi,  Omega = 2 Y psi + B^ S */
+        double Phi[6], Omega[6], t[6];
+        force_cross(S, F, Phi);
+        inertia_apply(Ym, Yh, YI, alpha, t);
+        for (int r = 0; r < 6; ++r) Phi[r] += t[r] + Bpsi[r];
+        inertia_apply(Ym, Yh, YI, psi, t);
+        for (int r = 0; r < 6; ++r) Omega[r] = 2.0 * t[r] + BS[r];
+        for (int k = 0; k < i; ++k) {
+            const double *Sk = ws + SLOT * k + O_S;
+            if (dtau_dq) dtau_dq[(size_t)k * n + i] = dot6(Sk, Phi);
+            if (dtau_dqd) dtau_dqd[(size_t)k * n + i] = dot6(Sk, Omega);
+        }
     }
     return MANIP_OK;
 }
