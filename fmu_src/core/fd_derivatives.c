@@ -102,17 +102,18 @@ int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, cons
             for (int r = 0; r < 6; ++r) tau_app[i] += J[r * n + i] * w[r];
     }
     /* qdd from M_FF qdd_F = tau_F - tau_f,F(qd) - h_F(q, qd), qdd_S = 0 (what manip_constrained_solve's locked
-     * ABA gives), by the Cholesky factor of M_FF, which the derivatives below need anyway */
+     * ABA gives), with M and h from the derivatives' own outward pass at qdd = 0 (rnea_derivatives.c), and the
+     * Cholesky factor of M_FF, which the derivatives below need anyway */
     int F[MANIP_MAX_DOF], nf = 0;
     for (int i = 0; i < n; ++i)
         if (!((stuck && stuck[i]) || (at_limit && at_limit[i]))) F[nf++] = i;
     double *M = work_S(m), *L = M + (size_t)n * n, *B = L + (size_t)n * n, h[MANIP_MAX_DOF], b_F[MANIP_MAX_DOF];
-    if ((rc = manip_mass_matrix(m, q, M))) return rc;
+    manip_rnea_derivatives_outward(m, q, qd, NULL);
+    manip_rnea_derivatives_mass_bias(m, M, h);
     for (int a = 0; a < nf; ++a)
         for (int b = 0; b < nf; ++b) L[a * nf + b] = M[(size_t)F[a] * n + F[b]];
     if (nf && chol_factor(L, nf, nf))
         return manip_fail(m, MANIP_ESINGULAR, "fd derivatives: the free joints' mass matrix is not positive definite");
-    manip_rnea_pass(m, q, qd, NULL, 1.0, h); /* h = V + G */
     for (int a = 0; a < nf; ++a) {
         const int i = F[a];
         b_F[a] = tau_app[i] - h[i] - manip_free_friction(&m->joint[i].friction, friction_kind, qd[i], dir ? dir[i] : 0.0);
@@ -122,7 +123,10 @@ int manip_fd_derivatives(manip_model *m, const double *q, const double *qd, cons
     for (int a = 0; a < nf; ++a) qdd[F[a]] = b_F[a];
     if (!dqdd_dq && !dqdd_dqd && !dqdd_dtau && !dqdd_dw) return MANIP_OK;
 
-    if ((dqdd_dq || dqdd_dqd) && (rc = manip_rnea_derivatives(m, q, qd, qdd, dqdd_dq, dqdd_dqd))) return rc;
+    if (dqdd_dq || dqdd_dqd) {
+        manip_rnea_derivatives_accelerate(m, qdd);
+        manip_rnea_derivatives_inward(m, dqdd_dq, dqdd_dqd);
+    }
     if (dqdd_dq && has_w) { /* d ID/dq = d RNEA/dq - d(J^T w)/dq (B as scratch before the solve) */
         if ((rc = manip_wrench_torque_derivative(m, q, w, B))) return rc;
         for (size_t k = 0; k < (size_t)n * n; ++k) dqdd_dq[k] -= B[k];

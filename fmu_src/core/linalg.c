@@ -37,25 +37,37 @@ void chol_solve(const double *L, int n, int lda, double *b)
     }
 }
 
+/* x_i = (x_i - sum_k l_k x_k) / d over the columns [c0, c0 + W) for the rows k listed by (k0, k1, step): the
+ * W partial sums stay in registers while the rows k stream past. */
+#define CHOL_ROWS_W 8
+static inline void row_update(double *xi, const double *X, int ldx, const double *l, int lstride, int k0, int k1,
+                              double inv, int c0, int w)
+{
+    double acc[CHOL_ROWS_W];
+    for (int c = 0; c < w; ++c) acc[c] = xi[c0 + c];
+    for (int k = k0; k < k1; ++k) {
+        const double lk = l[(size_t)k * lstride], *xk = X + (size_t)k * ldx + c0;
+        for (int c = 0; c < w; ++c) acc[c] -= lk * xk[c];
+    }
+    for (int c = 0; c < w; ++c) xi[c0 + c] = acc[c] * inv;
+}
+
 void chol_solve_rows(const double *L, int n, int lda, double *X, int cols, int ldx)
 {
-    for (int i = 0; i < n; ++i) { /* L Y = B: row i -= L_ik row k, k < i */
+    for (int i = 0; i < n; ++i) { /* L Y = B: row i = (row i - sum_{k<i} L_ik row k) / L_ii */
         double *xi = X + (size_t)i * ldx;
-        for (int k = 0; k < i; ++k) {
-            const double l = L[i * lda + k], *xk = X + (size_t)k * ldx;
-            for (int c = 0; c < cols; ++c) xi[c] -= l * xk[c];
-        }
         const double inv = 1.0 / L[i * lda + i];
-        for (int c = 0; c < cols; ++c) xi[c] *= inv;
+        int c0 = 0;
+        for (; c0 + CHOL_ROWS_W <= cols; c0 += CHOL_ROWS_W) row_update(xi, X, ldx, L + i * lda, 1, 0, i, inv, c0, CHOL_ROWS_W);
+        if (c0 < cols) row_update(xi, X, ldx, L + i * lda, 1, 0, i, inv, c0, cols - c0);
     }
-    for (int i = n - 1; i >= 0; --i) { /* L^T X = Y: row i -= L_ki row k, k > i */
+    for (int i = n - 1; i >= 0; --i) { /* L^T X = Y: row i = (row i - sum_{k>i} L_ki row k) / L_ii */
         double *xi = X + (size_t)i * ldx;
-        for (int k = i + 1; k < n; ++k) {
-            const double l = L[k * lda + i], *xk = X + (size_t)k * ldx;
-            for (int c = 0; c < cols; ++c) xi[c] -= l * xk[c];
-        }
         const double inv = 1.0 / L[i * lda + i];
-        for (int c = 0; c < cols; ++c) xi[c] *= inv;
+        int c0 = 0;
+        for (; c0 + CHOL_ROWS_W <= cols; c0 += CHOL_ROWS_W)
+            row_update(xi, X, ldx, L + i, lda, i + 1, n, inv, c0, CHOL_ROWS_W);
+        if (c0 < cols) row_update(xi, X, ldx, L + i, lda, i + 1, n, inv, c0, cols - c0);
     }
 }
 

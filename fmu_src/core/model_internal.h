@@ -56,6 +56,14 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
 void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
                      double *tau);
 
+/* rnea_derivatives.c's stages, on work_K: the outward pass at (q, qd, qdd) (qdd NULL: 0); from the pass at
+ * qdd = 0, the mass matrix M (n x n, armature included) and h = V + G (n); adding qdd to that pass; and the inward
+ * pass, dtau/dq and dtau/dqd (n x n, row-major; either may be NULL). manip_rnea_derivatives = outward + inward. */
+void manip_rnea_derivatives_outward(manip_model *m, const double *q, const double *qd, const double *qdd);
+void manip_rnea_derivatives_mass_bias(manip_model *m, double *M, double *h);
+void manip_rnea_derivatives_accelerate(manip_model *m, const double *qdd);
+void manip_rnea_derivatives_inward(manip_model *m, double *dtau_dq, double *dtau_dqd);
+
 /* A joint's friction torque while it moves under model `kind` (manip_friction_model; stick-slip: in the
  * sliding mode dir). */
 static inline double manip_free_friction(const manip_friction *f, int kind, double qd, double dir)
