@@ -6,6 +6,8 @@
  *   M_FF dqdd_F/dx = -(d ID / dx)_F,   x = q, qd, tau, w,
  * with d ID/dtau = -I, d ID/dw = -J^T and d ID/dqd = d RNEA/dqd + diag(tau_f'(qd)) (friction.c's slopes).
  * A locked joint (stuck by friction, or on a stop) has qdd_i = 0 whatever the state: its row is 0.
+ * qdd, M and h = V + G come from rnea_derivatives.c's own outward pass (its stages), and M_FF's Cholesky factor
+ * serves qdd and every right-hand side.
  */
 #include "linalg.h"
 #include "model_internal.h"
