@@ -6,6 +6,8 @@ ours through a C loop (build/libbench_kernels.so) over the model harness.Dynamic
 Pinocchio's rnea, crba and aba through bench/pin_kernels.cpp, compiled here header-only
 against the headers the `pin` wheel ships (cmeel.prefix) and Debian's Eigen (libeigen3-dev).
 Pinocchio's Python bindings are timed as well, with their per-call overhead, for reference.
+This VM's speed changes for seconds at a time, so each model is timed in ROUNDS alternating rounds (ours,
+then Pinocchio's, iters / ROUNDS calls each) and each side keeps its best round.
 
     python bench/kernels.py [--iters N]
 """
@@ -147,6 +149,9 @@ def python_timings(model: pin.Model, s: np.ndarray, iters: int) -> list[float]:
     ]
 
 
+ROUNDS = 3
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--iters", type=int, default=200_000, help="calls per kernel (scaled down for large n)")
@@ -189,15 +194,16 @@ def main() -> int:
         )
         dyn = Dynamics(robot)
         buf = np.ascontiguousarray(states)
-        ours = [
-            lib.bench_kernel(dyn._m, k, buf.ctypes.data_as(C.POINTER(C.c_double)), len(buf), iters) for k in range(6)
-        ]
-        pinc = [float("nan")] * 5
-        if exe is not None:
+        ptr, per_round = buf.ctypes.data_as(C.POINTER(C.c_double)), iters // ROUNDS
+        ours, pinc = [float("inf")] * 6, [float("nan")] * 5
+        for _ in range(ROUNDS):
+            ours = [min(o, lib.bench_kernel(dyn._m, k, ptr, len(buf), per_round)) for k, o in enumerate(ours)]
+            if exe is None:
+                continue
             out = subprocess.run(
-                [str(exe)], input=dump_model(model, states, iters), capture_output=True, text=True, check=True
+                [str(exe)], input=dump_model(model, states, per_round), capture_output=True, text=True, check=True
             ).stdout.split()
-            pinc = [float(v) for v in out[:5]]
+            pinc = [float(v) if p != p else min(p, float(v)) for p, v in zip(pinc, out[:5], strict=True)]
             # the same model on both sides: tau and qdd of the first state agree
             s = states[0]
             tau0 = dyn.rnea(s[:n], s[n : 2 * n], s[2 * n : 3 * n])

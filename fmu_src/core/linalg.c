@@ -37,38 +37,56 @@ void chol_solve(const double *L, int n, int lda, double *b)
     }
 }
 
-/* x_i = (x_i - sum_k l_k x_k) / d over the columns [c0, c0 + W) for the rows k listed by (k0, k1, step): the
- * W partial sums stay in registers while the rows k stream past. */
-#define CHOL_ROWS_W 8
-static inline void row_update(double *xi, const double *X, int ldx, const double *l, int lstride, int k0, int k1,
-                              double inv, int c0, int w)
-{
-    double acc[CHOL_ROWS_W];
-    for (int c = 0; c < w; ++c) acc[c] = xi[c0 + c];
-    for (int k = k0; k < k1; ++k) {
-        const double lk = l[(size_t)k * lstride], *xk = X + (size_t)k * ldx + c0;
-        for (int c = 0; c < w; ++c) acc[c] -= lk * xk[c];
+/* Row i of X over the columns [c0, c0 + W): x_i = (x_i - sum_k l_k x_k) * inv over the rows k0 <= k < k1, with
+ * l_k = l[k * lstride]. A block of W columns keeps its partial sums in registers while the rows k stream past;
+ * each column's sum runs in the same order whatever the width. Blocks of 8, then 4, then single columns. */
+#define CHOL_ROW_BLOCK(W)                                                                                           \
+    static inline void row_block##W(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, \
+                                    int k1, double inv, int c0)                                                     \
+    {                                                                                                               \
+        double acc[W];                                                                                              \
+        for (int c = 0; c < W; ++c) acc[c] = xi[c0 + c];                                                            \
+        for (int k = k0; k < k1; ++k) {                                                                             \
+            const double lk = l[(size_t)k * (size_t)lstride], *xk = X + (size_t)k * ldx + c0;                       \
+            for (int c = 0; c < W; ++c) acc[c] -= lk * xk[c];                                                       \
+        }                                                                                                           \
+        for (int c = 0; c < W; ++c) xi[c0 + c] = acc[c] * inv;                                                      \
     }
-    for (int c = 0; c < w; ++c) xi[c0 + c] = acc[c] * inv;
+CHOL_ROW_BLOCK(8)
+CHOL_ROW_BLOCK(4)
+
+static inline void row_tail(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, int k1,
+                            double inv, int c0, int cols)
+{
+    for (int c = c0; c < cols; ++c) {
+        double acc = xi[c];
+        for (int k = k0; k < k1; ++k) acc -= l[(size_t)k * (size_t)lstride] * X[(size_t)k * ldx + c];
+        xi[c] = acc * inv;
+    }
 }
 
+static inline void solve_row(double *xi, const double *X, size_t ld, const double *l, int lstride, int k0, int k1,
+                             double inv, int cols)
+{
+    int c0 = 0;
+    for (; c0 + 8 <= cols; c0 += 8) row_block8(xi, X, ld, l, lstride, k0, k1, inv, c0);
+    for (; c0 + 4 <= cols; c0 += 4) row_block4(xi, X, ld, l, lstride, k0, k1, inv, c0);
+    row_tail(xi, X, ld, l, lstride, k0, k1, inv, c0, cols);
+}
+
+/* The inner loops run along the columns, each column's sums in the scalar order, so wider vectors change
+ * nothing in the result: where the compiler and the C library support it (GCC, x86-64 glibc: ifunc), an AVX2
+ * clone is chosen at load time on the CPUs that have it (no FMA: products and sums round as in the scalar code). */
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__)
+__attribute__((target_clones("avx2", "default")))
+#endif
 void chol_solve_rows(const double *L, int n, int lda, double *X, int cols, int ldx)
 {
-    for (int i = 0; i < n; ++i) { /* L Y = B: row i = (row i - sum_{k<i} L_ik row k) / L_ii */
-        double *xi = X + (size_t)i * ldx;
-        const double inv = 1.0 / L[i * lda + i];
-        int c0 = 0;
-        for (; c0 + CHOL_ROWS_W <= cols; c0 += CHOL_ROWS_W) row_update(xi, X, ldx, L + i * lda, 1, 0, i, inv, c0, CHOL_ROWS_W);
-        if (c0 < cols) row_update(xi, X, ldx, L + i * lda, 1, 0, i, inv, c0, cols - c0);
-    }
-    for (int i = n - 1; i >= 0; --i) { /* L^T X = Y: row i = (row i - sum_{k>i} L_ki row k) / L_ii */
-        double *xi = X + (size_t)i * ldx;
-        const double inv = 1.0 / L[i * lda + i];
-        int c0 = 0;
-        for (; c0 + CHOL_ROWS_W <= cols; c0 += CHOL_ROWS_W)
-            row_update(xi, X, ldx, L + i, lda, i + 1, n, inv, c0, CHOL_ROWS_W);
-        if (c0 < cols) row_update(xi, X, ldx, L + i, lda, i + 1, n, inv, c0, cols - c0);
-    }
+    const size_t ld = (size_t)ldx;
+    for (int i = 0; i < n; ++i) /* L Y = B: row i = (row i - sum_{k<i} L_ik row k) / L_ii */
+        solve_row(X + (size_t)i * ld, X, ld, L + i * lda, 1, 0, i, 1.0 / L[i * lda + i], cols);
+    for (int i = n - 1; i >= 0; --i) /* L^T X = Y: row i = (row i - sum_{k>i} L_ki row k) / L_ii */
+        solve_row(X + (size_t)i * ld, X, ld, L + i, lda, i + 1, n, 1.0 / L[i * lda + i], cols);
 }
 
 int lu_factor(double *A, int n, int *piv)
