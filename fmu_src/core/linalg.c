@@ -5,6 +5,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 int chol_factor(double *A, int n, int lda)
 {
@@ -40,6 +41,48 @@ void chol_solve(const double *L, int n, int lda, double *b)
 /* Row i of X over the columns [c0, c0 + W): x_i = (x_i - sum_k l_k x_k) * inv over the rows k0 <= k < k1, with
  * l_k = l[k * lstride]. A block of W columns keeps its partial sums in registers while the rows k stream past;
  * each column's sum runs in the same order whatever the width. Blocks of 8, then 4, then single columns. */
+#if defined(__GNUC__)
+typedef double v4d __attribute__((vector_size(32))); /* GCC/Clang vectors: AVX in the AVX2 clone, else 2 x SSE2 */
+
+#define V4_LOAD(v, p) memcpy(&(v), (p), sizeof(v4d)) /* unaligned; a macro: no vector crosses a call */
+
+static inline void row_block8(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, int k1,
+                              double inv, int c0)
+{
+    v4d a0, a1, x0, x1;
+    V4_LOAD(a0, xi + c0);
+    V4_LOAD(a1, xi + c0 + 4);
+    for (int k = k0; k < k1; ++k) {
+        const double lk = l[(size_t)k * (size_t)lstride], *xk = X + (size_t)k * ldx + c0;
+        const v4d l4 = {lk, lk, lk, lk};
+        V4_LOAD(x0, xk);
+        V4_LOAD(x1, xk + 4);
+        a0 -= l4 * x0;
+        a1 -= l4 * x1;
+    }
+    const v4d s = {inv, inv, inv, inv};
+    a0 *= s;
+    a1 *= s;
+    memcpy(xi + c0, &a0, sizeof a0);
+    memcpy(xi + c0 + 4, &a1, sizeof a1);
+}
+
+static inline void row_block4(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, int k1,
+                              double inv, int c0)
+{
+    v4d a0, x0;
+    V4_LOAD(a0, xi + c0);
+    for (int k = k0; k < k1; ++k) {
+        const double lk = l[(size_t)k * (size_t)lstride];
+        const v4d l4 = {lk, lk, lk, lk};
+        V4_LOAD(x0, X + (size_t)k * ldx + c0);
+        a0 -= l4 * x0;
+    }
+    const v4d s = {inv, inv, inv, inv};
+    a0 *= s;
+    memcpy(xi + c0, &a0, sizeof a0);
+}
+#else
 #define CHOL_ROW_BLOCK(W)                                                                                           \
     static inline void row_block##W(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, \
                                     int k1, double inv, int c0)                                                     \
@@ -54,6 +97,7 @@ void chol_solve(const double *L, int n, int lda, double *b)
     }
 CHOL_ROW_BLOCK(8)
 CHOL_ROW_BLOCK(4)
+#endif
 
 static inline void row_tail(double *xi, const double *X, size_t ldx, const double *l, int lstride, int k0, int k1,
                             double inv, int c0, int cols)
