@@ -50,12 +50,6 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
     }
 }
 
-/* rnea.c's pass: tau, and per body in work_K (MANIP_RNEA_SLOT doubles each) R, P, w, dw, dv, f, n
- * (rnea.c's comment); qd and qdd may be NULL (zero). */
-#define MANIP_RNEA_SLOT 27
-void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
-                     double *tau);
-
 /* rnea_derivatives.c's stages, on work_K: the outward pass at (q, qd, qdd) (qdd NULL: 0); from the pass at
  * qdd = 0, the mass matrix M (n x n, armature included) and h = V + G (n); adding qdd to that pass; and the inward
  * pass, dtau/dq and dtau/dqd (n x n, row-major; either may be NULL). manip_rnea_derivatives = outward + inward. */

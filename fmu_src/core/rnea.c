@@ -18,12 +18,12 @@
  */
 #include "model_internal.h"
 
-/* Per-body slots in work_K (MANIP_RNEA_SLOT): R 9, P 3, w 3, dw 3, dv 3 (after the joint terms), f 3, n 3
- * (the totals, after the inward pass): rnea_derivatives.c differentiates along them. */
-enum { SLOT = MANIP_RNEA_SLOT };
+/* Per-body slots in work_K: R 9, P 3, w 3, dw 3, dv 3 (after the joint terms), f 3, n 3 (the totals, after
+ * the inward pass). */
+enum { SLOT = 27 };
 
-void manip_rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
-                     double *tau)
+static void rnea_pass(manip_model *m, const double *q, const double *qd, const double *qdd, double gravity_scale,
+                      double *tau)
 {
     const int n = m->n;
     double *ws = work_K(m);
@@ -95,7 +95,7 @@ int manip_rnea(manip_model *m, const double *q, const double *qd, const double *
     if (!rc) rc = manip_check_ready(m, qd, m->n, "qd");
     if (!rc) rc = manip_check_ready(m, qdd, m->n, "qdd");
     if (rc) return rc;
-    manip_rnea_pass(m, q, qd, qdd, gravity_scale, tau);
+    rnea_pass(m, q, qd, qdd, gravity_scale, tau);
     return MANIP_OK;
 }
 
