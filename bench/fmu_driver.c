@@ -52,7 +52,7 @@ int main(int argc, char **argv)
     /* manip_fmu_statistics fills these counters, in config.h's FMU_STAT_* order */
     static const char *const stat_names[] = {"steps", "rhs", "roots", "events", "err_fails",
                                              "newton_iters", "lu_setups", "jac_evals", "rhs_jac", "reinits",
-                                             "roots_reused", "input_jumps", "limit_events"};
+                                             "roots_reused", "input_jumps", "limit_events", "modes_kept"};
     enum { NSTATS = sizeof stat_names / sizeof stat_names[0] };
     void (*stats)(void *, long *) = (void (*)(void *, long *))dlsym(so, "manip_fmu_statistics");
     const double stop = atof(argv[4]), h = atof(argv[5]), tol = atof(argv[6]);
@@ -99,10 +99,9 @@ int main(int argc, char **argv)
     clock_gettime(CLOCK_MONOTONIC, &t0);
     double t = 0.0;
     for (long s = 0; s < steps; ++s) {
-        for (int i = 0; i < n; ++i) {
-            tau[i] = amp[i] * sin(2.0 * t + 0.7 * i);
-            dtau[i] = 2.0 * amp[i] * cos(2.0 * t + 0.7 * i);
-        }
+        for (int i = 0; i < n; ++i) tau[i] = amp[i] * sin(2.0 * t + 0.7 * i);
+        if (with_derivatives) /* the master's own cost: only where it sends them */
+            for (int i = 0; i < n; ++i) dtau[i] = 2.0 * amp[i] * cos(2.0 * t + 0.7 * i);
         if (fmi2SetReal(c, vr_tau, (size_t)n, tau) ||
             (with_derivatives && fmi2SetRealInputDerivatives(c, vr_tau, (size_t)n, order, dtau) > fmi2Warning) ||
             fmi2DoStep(c, t, h, fmi2True)) {

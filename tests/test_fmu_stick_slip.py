@@ -68,6 +68,38 @@ def test_a_torque_ramp_breaks_away_at_the_predicted_step(fmus):
     r.close()
 
 
+def test_a_free_joints_torque_steps_break_the_stuck_one_away_at_the_predicted_step(fmus):
+    """Joint 1 sticks while joint 2 slides under a staircase of held torques; joint 1's holding torque
+    is the reaction -M12 qdd2 - V1 (the lecture's closed form, q1 fixed, G = 0), which jumps with every
+    stair. It breaks away at the first communication point where that reaction, with the new torque,
+    exceeds its static limit. Between the stairs the mode checks are decided from the last right-hand
+    side (statistics: modes_kept) instead of a locked solve."""
+    static1, fc2 = 2.0, 0.1
+    path = fmus.get(horizontal_rr(), 2)
+    params = {
+        **friction_params(1, Friction(coulomb=1.5, static=static1)),
+        **friction_params(2, Friction(coulomb=fc2, static=fc2)),
+    }
+    stairs = lambda t: 0.3 + 0.25 * np.floor(t / 0.05 + 1e-9)  # noqa: E731
+    t, out, r = simulate(path, 0.3, H, tau=lambda t, r: [0.0, stairs(t)], tolerance=1e-8, outputs=("q", "qd"), **params)
+    q2, qd1, qd2 = out["q"][:, 1], out["qd"][:, 0], out["qd"][:, 1]
+
+    def reaction(k: int, tau2: float) -> float:  # l1 = l2 = m1 = m2 = 1, qd1 = 0
+        M12, M22 = 1.0 + np.cos(q2[k]), 1.0
+        qdd2 = (tau2 - fc2) / M22  # joint 2 slides forwards from t = 0: tau_f2 = +fc2
+        return -M12 * qdd2 + np.sin(q2[k]) * qd2[k] ** 2
+
+    new = np.array([abs(reaction(k, stairs(t[k]))) for k in range(len(t) - 1)])
+    k_break = int(np.argmax(new > static1))
+    assert 0 < k_break and abs(reaction(k_break, stairs(t[k_break - 1]))) < static1  # the stair crosses it
+    assert np.all(qd1[: k_break + 1] == 0.0) and qd1[k_break + 1] != 0.0
+    assert np.all(qd2[1:] > 0.0)
+    slips = event_times(r, r"1 stuck joint\(s\) slip as the inputs change")  # joint 2 at 0, joint 1 at the stair
+    assert slips == pytest.approx([0.0, t[k_break]], abs=1e-12)
+    assert r.statistics()["modes_kept"] > 0.9 * k_break
+    r.close()
+
+
 def test_break_away_time_found_by_root_finding(fmus):
     """Joint 2 swings under gravity while joint 1 holds; the reaction on joint 1 grows until it
     reaches joint 1's static limit. The instant is predicted by integrating the 1-DOF pendulum of

@@ -32,6 +32,7 @@ enum {
     FMU_STAT_ROOTS_REUSED, /* root-function calls at a step's end that reused the last right-hand side */
     FMU_STAT_INPUT_JUMPS,  /* communication points where held inputs jumped: Nordsieck z1 recomputed */
     FMU_STAT_LIMIT_EVENTS, /* impacts on the joint stops and departures from them */
+    FMU_STAT_MODES_KEPT,   /* communication points whose stick-slip check the last right-hand side decided */
     FMU_NSTATS
 };
 

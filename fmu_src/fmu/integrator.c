@@ -76,6 +76,8 @@ struct fmu_integrator {
     int resp_valid, nfree;
     int *free_index, *stuck_resp;
     double *M, *L_resp, *q_resp;
+    double *T_resp;      /* M_LF M_FF^-1 at q_resp: row l of a locked joint, the columns of the free ones (n x n) */
+    long modes_kept;     /* communication points whose mode check the last right-hand side decided (FMU_STAT_MODES_KEPT) */
     double *jac_work;    /* dqdd/dq, dqdd/dqd (n x n each) and qdd (n) of the analytic Jacobian (jacobian) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
@@ -235,6 +237,7 @@ void fmu_integrator_free(fmu_instance *fi)
     free(cv->M);
     free(cv->L_resp);
     free(cv->q_resp);
+    free(cv->T_resp);
     free(cv->jac_work);
     free(cv);
     fi->cv = NULL;
@@ -300,7 +303,9 @@ int fmu_integrator_create(fmu_instance *fi)
     cv->M = calloc((size_t)n * n, sizeof(double));
     cv->L_resp = calloc((size_t)n * n, sizeof(double));
     cv->q_resp = calloc((size_t)n, sizeof(double));
-    if (!cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp) return fail(fi, "allocation", -1);
+    cv->T_resp = calloc((size_t)n * n, sizeof(double));
+    if (!cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp || !cv->T_resp)
+        return fail(fi, "allocation", -1);
     cv->nfric = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
     cv->lim_index = calloc((size_t)n, sizeof(int));
     if (!cv->lim_index) return fail(fi, "allocation", -1);
@@ -399,11 +404,12 @@ static void undo_step(fmu_instance *fi, int events0)
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
 #define FMU_RESPONSE_DQ 1e-2
 
-/* dqdd = M_FF(q)^-1 dtau_F on the free joints, 0 on the stuck ones: the change of qdd when the
+/* dqdd = M_FF(q)^-1 dtau_F on the free joints, 0 on the locked ones: the change of qdd when the
  * applied torque changes by dtau at the same state (tau = M qdd + V + G + tau_f, and neither V, G nor a
- * sliding joint's friction depends on tau; a stuck joint has qdd = 0, and the free ones see M_FF).
+ * sliding joint's friction depends on tau; a locked joint has qdd = 0, and the free ones see M_FF).
  * M_FF is factored again when the mode changed or q moved more than FMU_RESPONSE_DQ from where it was:
- * it is used for a correction, to about that relative accuracy. */
+ * it is used for a correction, to about that relative accuracy. With the factor comes T = M_LF M_FF^-1,
+ * the locked joints' share of a torque on the free ones (see modes_hold). */
 static int torque_response(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -424,6 +430,14 @@ static int torque_response(fmu_instance *fi, const double *q, const double *dtau
         cv->nfree = nf;
         memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
         for (int i = 0; i < n; ++i) cv->stuck_resp[i] = fi->stuck[i] || fi->at_limit[i];
+        for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric */
+            double *T = cv->T_resp + (size_t)l * n, t[MANIP_MAX_DOF];
+            for (int i = 0; i < n; ++i) T[i] = 0.0;
+            if (!cv->stuck_resp[l]) continue;
+            for (int a = 0; a < nf; ++a) t[a] = cv->M[cv->free_index[a] * n + l];
+            chol_solve(cv->L_resp, nf, nf, t);
+            for (int a = 0; a < nf; ++a) T[cv->free_index[a]] = t[a];
+        }
         cv->resp_valid = 1;
     }
     double b[MANIP_MAX_DOF];
@@ -454,18 +468,24 @@ static int torque_jump(fmu_instance *fi, const double *q, const double *du, doub
     return wrench ? fmu_add_wrench_torque(fi, q, du + n, dtau) : 0;
 }
 
-/* Held inputs jump at a communication point, and qdd jumps with them. CVODE's Nordsieck history
- * z_j = h^j x^(j)(t_n) / j! still holds the old x' = (qd, qdd): the next step's predictor is off by
- * about h |dqdd|, so its error test fails or cuts the step, at every communication point. A restart
- * would drop to order 1. Instead the history takes the new first derivative, z_1 += h (0, dqdd) with
- * dqdd = M_FF^-1 dtau: what stays inconsistent (z_2 and up, O(h^2 |dqdd|), and M_FF's error) the error
- * test still measures. CVodeGetNonlinearSystemData hands out z_0 and z_1 themselves. */
-static void absorb_input_jump(fmu_instance *fi)
+/* What the inputs' jump at a communication point does, on CVODE's history at that point: the applied torque's
+ * jump dtau and the free joints' response dqdd = M_FF^-1 dtau_F (torque_response), computed once for the mode
+ * check (modes_hold) and the history's correction (absorb_input_jump). */
+typedef struct {
+    int jumped;   /* the inputs differ from those the last step ended with */
+    int known;    /* dtau, dqdd and the history's z1 and h hold */
+    double dtau[MANIP_MAX_DOF], dqdd[MANIP_MAX_DOF];
+    N_Vector z1;  /* CVODE's Nordsieck z1 = h x'(t_n) */
+    double h;     /* CVODE's last step */
+} input_step;
+
+static void prepare_input_step(fmu_instance *fi, input_step *js)
 {
     struct fmu_integrator *cv = fi->cv;
-    const int n = fi->n;
     double du[MANIP_MAX_DOF + 6];
-    if (!input_jump(fi, du)) return;
+    js->known = 0;
+    js->jumped = input_jump(fi, du);
+    if (!js->jumped) return;
     long nst = 0;
     CVodeGetNumSteps(cv->mem, &nst);
     if (nst == 0) return; /* (re)initialized: CVODE's first step starts from f itself */
@@ -477,12 +497,65 @@ static void absorb_input_jump(fmu_instance *fi)
         return;
     if (fabs(tn - fi->time) > 1e-12 * (fabs(tn) + fabs(h))) return; /* not at this point: leave it */
     const double *q = N_VGetArrayPointer(z0);
-    double dtau[MANIP_MAX_DOF], dqdd[MANIP_MAX_DOF];
-    if (torque_jump(fi, q, du, dtau) || torque_response(fi, q, dtau, dqdd))
-        return; /* could not evaluate: CVODE's own step control copes */
-    double *z = N_VGetArrayPointer(z1);
-    for (int i = 0; i < n; ++i) z[n + i] += h * dqdd[i];
-    ++cv->jumps;
+    if (torque_jump(fi, q, du, js->dtau) || torque_response(fi, q, js->dtau, js->dqdd))
+        return; /* could not evaluate: CVODE's own step control and the full mode check cope */
+    js->z1 = z1;
+    js->h = h;
+    js->known = 1;
+}
+
+/* The stick-slip check at a communication point without its locked-ABA solve (select_modes): whether every
+ * stuck joint still holds under the new inputs, decided from the last right-hand side. That one was evaluated at
+ * this point's time in this mode with the old inputs, at CVODE's last Newton iterate (as in reuse_rhs_friction);
+ * a stuck joint's holding torque is affine in the applied torque,
+ *   tau_f,L = tau_L - (V + G)_L - M_LF qdd_F,  qdd_F = M_FF^-1 (tau_F - (V + G)_F - tau_f,F),
+ * so the jump moves it by dtau_L - T dtau_F, T = M_LF M_FF^-1 (torque_response's, from up to FMU_RESPONSE_DQ
+ * away). Where each joint's margin to its static limit exceeds FMU_REUSE_MARGIN of it plus the whole of
+ * |T| |dtau_F| (so that T could be wrong by 100 %), select_modes would keep the mode: it changes nothing then
+ * (every free joint moves in its direction, none is on a stop). Anything else is checked in full. Were a
+ * decision ever wrong, the stuck joint's indicator at the next step's end is computed in the new inputs and
+ * CVODE's root finder puts the slip at this point, to its tolerance. */
+static int modes_hold(fmu_instance *fi, const input_step *js)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    if (!cv->nfric || !fmu_count_locked(fi) || !cv->rhs_valid || cv->rhs_t != fi->time || (js->jumped && !js->known))
+        return 0; /* nothing stuck: fmu_check_modes has no solve to do */
+    for (int i = 0; i < n; ++i) {
+        if (fi->at_limit[i]) return 0;
+        if (fi->stuck[i] ? fi->qd[i] != 0.0 || fi->starting[i] : !(fi->dir[i] * fi->qd[i] > 0.0)) return 0;
+    }
+    for (int l = 0; l < n; ++l) {
+        if (!fi->stuck[l]) continue;
+        double tau_f = cv->rhs_tau_f[l], unsure = 0.0;
+        if (js->jumped) {
+            const double *T = cv->T_resp + (size_t)l * n;
+            double shared = 0.0;
+            for (int f = 0; f < n; ++f) {
+                shared += T[f] * js->dtau[f];
+                unsure += fabs(T[f] * js->dtau[f]);
+            }
+            tau_f += js->dtau[l] - shared;
+        }
+        const double limit = fi->model->joint[l].friction.static_;
+        if (!(limit - fabs(tau_f) > FMU_REUSE_MARGIN * limit + unsure)) return 0;
+    }
+    ++cv->modes_kept;
+    return 1;
+}
+
+/* Held inputs jump at a communication point, and qdd jumps with them. CVODE's Nordsieck history
+ * z_j = h^j x^(j)(t_n) / j! still holds the old x' = (qd, qdd): the next step's predictor is off by
+ * about h |dqdd|, so its error test fails or cuts the step, at every communication point. A restart
+ * would drop to order 1. Instead the history takes the new first derivative, z_1 += h (0, dqdd) with
+ * dqdd = M_FF^-1 dtau: what stays inconsistent (z_2 and up, O(h^2 |dqdd|), and M_FF's error) the error
+ * test still measures. CVodeGetNonlinearSystemData hands out z_0 and z_1 themselves. */
+static void absorb_input_jump(fmu_instance *fi, const input_step *js)
+{
+    if (!js->known) return;
+    double *z = N_VGetArrayPointer(js->z1);
+    for (int i = 0; i < fi->n; ++i) z[fi->n + i] += js->h * js->dqdd[i];
+    ++fi->cv->jumps;
 }
 
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
@@ -493,8 +566,11 @@ fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
     int flag, events = 0, retried = 0;
     const int events0 = fi->friction_events;
     if (cv->nroots) save_step_start(fi);
-retry:
-    if (cv->nroots && check_modes_at_step_start(fi)) return FMU_ERROR;
+retry:;
+    input_step js = {0};
+    const int continuing = !cv->restart && cv->t == fi->time;
+    if (continuing) prepare_input_step(fi, &js);
+    if (cv->nroots && !(continuing && modes_hold(fi, &js)) && check_modes_at_step_start(fi)) return FMU_ERROR;
     if (cv->restart || cv->t != fi->time) {
         memcpy(x, fi->q, (size_t)n * sizeof(double));
         memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
@@ -502,7 +578,7 @@ retry:
         cv->restart = 0;
     }
     else
-        absorb_input_jump(fi);
+        absorb_input_jump(fi, &js);
     if ((flag = CVodeSetStopTime(cv->mem, t_end))) {
         fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeSetStopTime failed (flag %d)", flag);
         return FMU_ERROR;
@@ -566,4 +642,5 @@ void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS])
     for (int k = 0; k < FMU_NSTATS; ++k) out[k] += cv->stats[k];
     out[FMU_STAT_ROOTS_REUSED] = cv->reused;
     out[FMU_STAT_INPUT_JUMPS] = cv->jumps;
+    out[FMU_STAT_MODES_KEPT] = cv->modes_kept;
 }

@@ -10,7 +10,9 @@
  * and replace only their operation pointers (the ops tables are per object and
  * are copied to clones). Each replacement computes exactly what the SUNDIALS
  * routine computes, on the public content layout (NV_DATA_S, SM_COLS_D, the
- * dense solver's pivots).
+ * dense solver's pivots), except the dense solver's setup and solve: where the
+ * matrix is the Newton matrix of a second-order system (x = (q, qd)), they
+ * solve its half-size Schur complement (same solution, to rounding).
  *
  * Aliasing: SUNDIALS allows the output vector to be one of the inputs. Every
  * loop below reads element i of all inputs before it writes element i.
@@ -228,12 +230,12 @@ void fmu_fast_dense_matrix(SUNMatrix A)
 
 /* ---- dense LU (SUNLinSol_Dense's setup and solve) -------------------------- */
 
-/* LU with partial pivoting in place, column-major (as SUNDlsMat_denseGETRF):
- * returns 0, or the 1-based column of a zero pivot. */
-static long lu_factor(sunrealtype *a, long n, sunindextype *p)
+/* LU with partial pivoting in place, column-major with leading dimension lda (as SUNDlsMat_denseGETRF
+ * for lda = n): returns 0, or the 1-based column of a zero pivot. */
+static long lu_factor(sunrealtype *a, long n, long lda, sunindextype *p)
 {
     for (long k = 0; k < n; ++k) {
-        sunrealtype *ck = a + k * n;
+        sunrealtype *ck = a + k * lda;
         long l = k;
         for (long i = k + 1; i < n; ++i)
             if (fabs(ck[i]) > fabs(ck[l])) l = i;
@@ -241,14 +243,14 @@ static long lu_factor(sunrealtype *a, long n, sunindextype *p)
         if (ck[l] == 0.0) return k + 1;
         if (l != k)
             for (long j = 0; j < n; ++j) {
-                sunrealtype *cj = a + j * n, t = cj[l];
+                sunrealtype *cj = a + j * lda, t = cj[l];
                 cj[l] = cj[k];
                 cj[k] = t;
             }
         const sunrealtype r = 1.0 / ck[k];
         for (long i = k + 1; i < n; ++i) ck[i] *= r;
         for (long j = k + 1; j < n; ++j) {
-            sunrealtype *cj = a + j * n;
+            sunrealtype *cj = a + j * lda;
             const sunrealtype akj = cj[k];
             if (akj != 0.0)
                 for (long i = k + 1; i < n; ++i) cj[i] -= akj * ck[i];
@@ -257,7 +259,7 @@ static long lu_factor(sunrealtype *a, long n, sunindextype *p)
     return 0;
 }
 
-static void lu_solve(const sunrealtype *a, long n, const sunindextype *p, sunrealtype *b)
+static void lu_solve(const sunrealtype *a, long n, long lda, const sunindextype *p, sunrealtype *b)
 {
     for (long k = 0; k < n; ++k) { /* P b, then L y = b (unit diagonal) */
         const long l = (long)p[k];
@@ -268,15 +270,63 @@ static void lu_solve(const sunrealtype *a, long n, const sunindextype *p, sunrea
         }
     }
     for (long k = 0; k < n - 1; ++k) {
-        const sunrealtype *ck = a + k * n, bk = b[k];
+        const sunrealtype *ck = a + k * lda, bk = b[k];
         for (long i = k + 1; i < n; ++i) b[i] -= ck[i] * bk;
     }
     for (long k = n - 1; k >= 0; --k) { /* U x = y */
-        const sunrealtype *ck = a + k * n;
+        const sunrealtype *ck = a + k * lda;
         b[k] /= ck[k];
         const sunrealtype bk = b[k];
         for (long i = 0; i < k; ++i) b[i] -= ck[i] * bk;
     }
+}
+
+/* The Newton matrix of a second-order system. For x = (q, qd) and x' = (qd, a(q, qd)) the Jacobian is
+ * J = [[0, I], [A, B]], and CVODE's Newton matrix I - gamma J = [[I, -gamma I], [N21, N22]] with
+ * N21 = -gamma A, N22 = I - gamma B. Eliminating x1 = b1 + gamma x2 leaves the m x m system (m = N / 2)
+ *   S x2 = b2 - N21 b1,   S = N22 + gamma N21 = I - gamma B - gamma^2 A,
+ * an LU of m^3 in place of (2 m)^3. setup takes this route where the top blocks are exactly I and -gamma I
+ * (CVODE forms them so from integrator.c's Jacobian: 1 * gamma, 0 * gamma), factoring S in the N22 block
+ * (N21 and gamma stay where they are, for solve), and marks it with pivots[0] = -1; any other matrix gets
+ * the full LU. */
+static int second_order(const sunrealtype *a, long n, sunrealtype *gamma)
+{
+    if (n % 2) return 0;
+    const long m = n / 2;
+    const sunrealtype g = -a[m * n]; /* N12[0][0] */
+    for (long j = 0; j < n; ++j)
+        for (long i = 0; i < m; ++i) {
+            const sunrealtype want = j < m ? (i == j ? 1.0 : 0.0) : (i == j - m ? -g : 0.0);
+            if (a[j * n + i] != want) return 0;
+        }
+    *gamma = g;
+    return 1;
+}
+
+static long reduced_factor(sunrealtype *a, long n, sunrealtype gamma, sunindextype *p)
+{
+    const long m = n / 2;
+    for (long j = 0; j < m; ++j) { /* S = N22 + gamma N21, in N22's place */
+        const sunrealtype *n21 = a + j * n + m;
+        sunrealtype *s = a + (j + m) * n + m;
+        for (long i = 0; i < m; ++i) s[i] += gamma * n21[i];
+    }
+    p[0] = -1;
+    const long bad = lu_factor(a + m * n + m, m, n, p + m);
+    return bad ? bad + m : 0;
+}
+
+static void reduced_solve(const sunrealtype *a, long n, const sunindextype *p, sunrealtype *b)
+{
+    const long m = n / 2;
+    const sunrealtype gamma = -a[m * n];
+    sunrealtype *b1 = b, *b2 = b + m;
+    for (long j = 0; j < m; ++j) { /* b2 -= N21 b1 */
+        const sunrealtype *n21 = a + j * n + m, bj = b1[j];
+        for (long i = 0; i < m; ++i) b2[i] -= n21[i] * bj;
+    }
+    lu_solve(a + m * n + m, m, n, p + m, b2);
+    for (long i = 0; i < m; ++i) b1[i] += gamma * b2[i];
 }
 
 static int ls_setup(SUNLinearSolver S, SUNMatrix A)
@@ -286,7 +336,10 @@ static int ls_setup(SUNLinearSolver S, SUNMatrix A)
         c->last_flag = LS_BAD_INPUT;
         return LS_BAD_INPUT;
     }
-    c->last_flag = (sunindextype)lu_factor(SM_DATA_D(A), (long)c->N, c->pivots);
+    sunrealtype *a = SM_DATA_D(A), gamma;
+    const long n = (long)c->N;
+    c->last_flag = (sunindextype)(second_order(a, n, &gamma) ? reduced_factor(a, n, gamma, c->pivots)
+                                                               : lu_factor(a, n, n, c->pivots));
     return c->last_flag > 0 ? SUNLS_LUFACT_FAIL : LS_SUCCESS;
 }
 
@@ -299,7 +352,8 @@ static int ls_solve(SUNLinearSolver S, SUNMatrix A, N_Vector x, N_Vector b, sunr
     const sunrealtype *bd = DATA(b);
     if (xd != bd)
         for (long i = 0; i < n; ++i) xd[i] = bd[i];
-    lu_solve(SM_DATA_D(A), n, c->pivots, xd);
+    if (n > 0 && c->pivots[0] == -1) reduced_solve(SM_DATA_D(A), n, c->pivots, xd);
+    else lu_solve(SM_DATA_D(A), n, n, c->pivots, xd);
     c->last_flag = LS_SUCCESS;
     return LS_SUCCESS;
 }

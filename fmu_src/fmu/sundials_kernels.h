@@ -13,7 +13,8 @@
 void fmu_fast_nvector(N_Vector v);
 /* Install on a SUNDenseMatrix before it is given to CVODE. */
 void fmu_fast_dense_matrix(SUNMatrix A);
-/* Install on a SUNLinSol_Dense solver: LU with partial pivoting, as SUNDIALS'. */
+/* Install on a SUNLinSol_Dense solver: LU with partial pivoting, as SUNDIALS', of the half-size Schur
+ * complement where the matrix is the Newton matrix of a second-order system. */
 void fmu_fast_dense_solver(SUNLinearSolver LS);
 
 #endif

@@ -126,6 +126,28 @@ int main(void)
         if (SUNLinSolSolve(Lr, Ar, ref[2], ref[1], 0.0) || SUNLinSolSolve(Lf, Af, fast[2], fast[1], 0.0)) return 3;
         same_vec("LU solve", fast[2], ref[2], 1e-12);
     }
+    /* the Newton matrix of a second-order system, J = [[0, I], [A, B]] as integrator.c's Jacobian: the fast
+     * solver's half-size Schur complement gives SUNDIALS' full LU solution */
+    for (int trial = 0; trial < 20; ++trial) {
+        const int m = N / 2;
+        for (int j = 0; j < N; ++j)
+            for (int i = 0; i < N; ++i)
+                SM_ELEMENT_D(Br, i, j) = SM_ELEMENT_D(Bf, i, j) = i < m ? (j == m + i ? 1.0 : 0.0) : 30.0 * urand();
+        if (SUNMatCopy(Br, Ar) || SUNMatCopy(Bf, Af)) return 2;
+        const double gamma = 0.001 + 0.2 * (1.0 + urand());
+        if (SUNMatScaleAddI(-gamma, Ar) || SUNMatScaleAddI(-gamma, Af)) return 2;
+        if (SUNLinSolSetup(Lr, Ar) || SUNLinSolSetup(Lf, Af)) return 3;
+        ++checks;
+        if (SUNLinSolLastFlag(Lf) != 0 || ((SUNLinearSolverContent_Dense)Lf->content)->pivots[0] != -1) {
+            ++failures;
+            printf("FAIL the second-order Newton matrix was not reduced\n");
+        }
+        for (int rhs = 0; rhs < 3; ++rhs) {
+            fill(ref[1], fast[1], 0.0);
+            if (SUNLinSolSolve(Lr, Ar, ref[2], ref[1], 0.0) || SUNLinSolSolve(Lf, Af, fast[2], fast[1], 0.0)) return 3;
+            same_vec("second-order solve", fast[2], ref[2], 1e-11);
+        }
+    }
     SUNMatZero(Af);
     close_to("zero", SM_ELEMENT_D(Af, 3, 5), 0.0, 0.0);
     ++checks;
