@@ -11,11 +11,16 @@
  */
 #include "model_internal.h"
 
+/* exp(-r^2), the Stribeck decay. Beyond r^2 = 746 it is exactly 0 in double (the least subnormal is
+ * exp(-745.13)), and libm's exp would reach it through its underflow path, which sets errno: a joint
+ * sliding at a thousand Stribeck velocities paid for that in every right-hand side. */
+static double stribeck_decay(double r) { return r * r < 746.0 ? exp(-r * r) : 0.0; }
+
 static double coulomb_level(const manip_friction *f, double qd)
 {
     if (f->stribeck_velocity > 0.0) {
         const double r = qd / f->stribeck_velocity;
-        return f->coulomb + (f->static_ - f->coulomb) * exp(-r * r);
+        return f->coulomb + (f->static_ - f->coulomb) * stribeck_decay(r);
     }
     return f->coulomb;
 }
@@ -45,7 +50,7 @@ static double coulomb_slope(const manip_friction *f, double qd)
 {
     if (!(f->stribeck_velocity > 0.0)) return 0.0;
     const double r = qd / f->stribeck_velocity;
-    return (f->static_ - f->coulomb) * exp(-r * r) * (-2.0 * r / f->stribeck_velocity);
+    return (f->static_ - f->coulomb) * stribeck_decay(r) * (-2.0 * r / f->stribeck_velocity);
 }
 
 double manip_friction_slope(const manip_friction *f, int kind, double qd, double dir)
