@@ -161,6 +161,13 @@ static int rhs(sunrealtype t, N_Vector y, N_Vector ydot, void *user)
  * may stand in for the exact one (a fraction of its static limit). */
 #define FMU_REUSE_MARGIN 1e-2
 
+/* A stuck joint's friction torque tau_f, known to within unsure, is clear of its static limit by more than
+ * FMU_REUSE_MARGIN of it. */
+static int clear_of_limit(double limit, double tau_f, double unsure)
+{
+    return limit - fabs(tau_f) > FMU_REUSE_MARGIN * limit + unsure;
+}
+
 /* At the end of a step CVODE asks for the indicators at (t_n, y_n), right after its Newton iteration
  * evaluated the right-hand side at (t_n, y') with |y_n - y'| below the iteration's tolerance. A stuck
  * joint's holding torque changes by far less than 1 % of its static limit between the two (about
@@ -177,7 +184,7 @@ static int reuse_rhs_friction(const fmu_instance *fi, double t)
         if (fi->at_limit[i]) return 0; /* its indicator is the stop's reaction: computed */
         if (!fi->stuck[i]) continue;
         const double limit = fi->model->joint[i].friction.static_;
-        if (!(limit - fabs(cv->rhs_tau_f[i]) > FMU_REUSE_MARGIN * limit)) return 0;
+        if (!clear_of_limit(limit, cv->rhs_tau_f[i], 0.0)) return 0;
     }
     return 1;
 }
@@ -430,10 +437,10 @@ static int torque_response(fmu_instance *fi, const double *q, const double *dtau
         cv->nfree = nf;
         memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
         for (int i = 0; i < n; ++i) cv->stuck_resp[i] = fi->stuck[i] || fi->at_limit[i];
-        for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric */
+        for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric (stuck rows: modes_hold's) */
             double *T = cv->T_resp + (size_t)l * n, t[MANIP_MAX_DOF];
             for (int i = 0; i < n; ++i) T[i] = 0.0;
-            if (!cv->stuck_resp[l]) continue;
+            if (!cv->nfric || !fi->stuck[l]) continue;
             for (int a = 0; a < nf; ++a) t[a] = cv->M[cv->free_index[a] * n + l];
             chol_solve(cv->L_resp, nf, nf, t);
             for (int a = 0; a < nf; ++a) T[cv->free_index[a]] = t[a];
@@ -519,8 +526,8 @@ static int modes_hold(fmu_instance *fi, const input_step *js)
 {
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
-    if (!cv->nfric || !fmu_count_locked(fi) || !cv->rhs_valid || cv->rhs_t != fi->time || (js->jumped && !js->known))
-        return 0; /* nothing stuck: fmu_check_modes has no solve to do */
+    if (!cv->nfric || !fmu_count_locked(fi)) return 0; /* no stick-slip modes, or nothing locked: no solve to save */
+    if (!cv->rhs_valid || cv->rhs_t != fi->time || (js->jumped && !js->known)) return 0;
     for (int i = 0; i < n; ++i) {
         if (fi->at_limit[i]) return 0;
         if (fi->stuck[i] ? fi->qd[i] != 0.0 || fi->starting[i] : !(fi->dir[i] * fi->qd[i] > 0.0)) return 0;
@@ -538,7 +545,7 @@ static int modes_hold(fmu_instance *fi, const input_step *js)
             tau_f += js->dtau[l] - shared;
         }
         const double limit = fi->model->joint[l].friction.static_;
-        if (!(limit - fabs(tau_f) > FMU_REUSE_MARGIN * limit + unsure)) return 0;
+        if (!clear_of_limit(limit, tau_f, unsure)) return 0;
     }
     ++cv->modes_kept;
     return 1;
@@ -567,7 +574,8 @@ fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
     const int events0 = fi->friction_events;
     if (cv->nroots) save_step_start(fi);
 retry:;
-    input_step js = {0};
+    input_step js; /* its arrays (MANIP_MAX_DOF each) are filled where known is set */
+    js.jumped = js.known = 0;
     const int continuing = !cv->restart && cv->t == fi->time;
     if (continuing) prepare_input_step(fi, &js);
     if (cv->nroots && !(continuing && modes_hold(fi, &js)) && check_modes_at_step_start(fi)) return FMU_ERROR;

@@ -291,7 +291,7 @@ static void lu_solve(const sunrealtype *a, long n, long lda, const sunindextype 
  * the full LU. */
 static int second_order(const sunrealtype *a, long n, sunrealtype *gamma)
 {
-    if (n % 2) return 0;
+    if (n == 0 || n % 2) return 0;
     const long m = n / 2;
     const sunrealtype g = -a[m * n]; /* N12[0][0] */
     for (long j = 0; j < n; ++j)
