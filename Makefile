@@ -9,7 +9,7 @@ APT_PACKAGES := cmake libsundials-dev python3-venv curl xz-utils locales gcc-aar
   qemu-user wine wine64 valgrind openssl
 
 .PHONY: all deps venv cross build fmus demo docs-images arm-pictures recordings test test-c test-py asan-build test-asan \
-  fuzz soak test-sundials7 sundials7 lint bench clean test-fresh
+  fuzz soak test-sundials7 sundials7 lint bench bench-against clean test-fresh
 
 all: build
 
@@ -172,6 +172,10 @@ bench: venv build
 	$(PY) bench/identify.py
 	$(PY) bench/ssp_system.py
 	$(PY) bench/model_exchange.py
+
+# This checkout's FMU against an earlier revision's (REV, default the one #14's targets were stated at)
+bench-against: venv build
+	$(PY) bench/fmu_against.py $(if $(REV),--rev $(REV))
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build

@@ -52,11 +52,11 @@ sys.path.insert(0, str(ROOT))
 from harness.fmu.build import build_fmu  # noqa: E402
 from harness.fmu.runner import Runner  # noqa: E402
 from harness.robots.presets import panda  # noqa: E402
-from harness.robots.robot import Friction  # noqa: E402
+from harness.robots.robot import Friction, Robot  # noqa: E402
 from tests.conftest import PANDA_LOCK, panda_urdf  # noqa: E402
 from tests.pin_ref import pin_model_from_urdf  # noqa: E402
 
-H, TOL, REPEATS = 1e-3, 1e-6, 7
+H, TOL, REPEATS, FLOOR_AMP = 1e-3, 1e-6, 7, 0.01
 FRICTION = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05, smooth_velocity=1e-3)
 
 
@@ -66,6 +66,32 @@ class Scenario:
     gravity_z: float
     q0: tuple[float, ...]
     amp: tuple[float, ...]
+
+
+def panda_scenarios(robot: Robot) -> list[Scenario]:
+    """The two motions: open-loop under gravity (the arm falls and flails), and hanging from a ceiling."""
+    n = robot.n
+    return [
+        Scenario("open-loop", -9.81, tuple(robot.q0), (3.0,) * n),
+        Scenario("hanging", 9.81, (0.0,) * n, (0.5, 6.0, 0.5, 4.0, 0.5, 1.5, 0.5)),
+    ]
+
+
+def scenario_sets(vr: dict[str, int], sc: Scenario) -> list[str]:
+    """fmu_driver's VR=value arguments for a scenario's gravity and initial angles."""
+    return [f"{vr['gravity[3]']}={sc.gravity_z}", *(f"{vr[f'q0[{i + 1}]']}={v}" for i, v in enumerate(sc.q0))]
+
+
+def floor_sets(vr: dict[str, int]) -> list[str]:
+    """The floor's arguments: no gravity, no friction (with FLOOR_AMP torques: one CVODE step per step)."""
+    return [f"{vr['gravity[3]']}=0", f"i{vr['friction_model']}=0"]
+
+
+def unpack(fmu: Path, dest: Path) -> tuple[str, str]:
+    """Extract an FMU: its x86_64 Linux binary and its resources' URI, for fmu_driver."""
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(dest)
+    return str(next((dest / "binaries" / "linux64").glob("*.so"))), (dest / "resources").as_uri()
 
 
 def best_of(cmd: list[str]) -> dict[str, float]:
@@ -151,25 +177,16 @@ def main() -> int:
     limited = panda().with_friction(FRICTION)
     robot = limited.without_limits()
     n = robot.n
-    scenarios = [
-        Scenario("open-loop", -9.81, tuple(robot.q0), (3.0,) * n),
-        Scenario("hanging", 9.81, (0.0,) * n, (0.5, 6.0, 0.5, 4.0, 0.5, 1.5, 0.5)),
-    ]
+    scenarios = panda_scenarios(robot)
     tmp = Path(tempfile.mkdtemp(prefix="manip-bench-"))
     fmu = build_fmu(robot, tmp / "panda.fmu", 2, friction_model="stick_slip")
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(tmp / "x")
-    so = next((tmp / "x" / "binaries" / "linux64").glob("*.so"))
     r = Runner(fmu, logging=False)
     vr = r.vr
-    head = [str(ROOT / "build" / "fmu_driver"), str(so), (tmp / "x" / "resources").as_uri(), r.md.guid]
+    head = [str(ROOT / "build" / "fmu_driver"), *unpack(fmu, tmp / "x"), r.md.guid]
     tail = [str(n), *map(str, r.vr_tau)]
     lim_fmu = build_fmu(limited, tmp / "panda-stops.fmu", 2, friction_model="stick_slip")
-    with zipfile.ZipFile(lim_fmu) as z:
-        z.extractall(tmp / "xs")
     lim_md = Runner(lim_fmu, logging=False)
-    lim_head = [str(ROOT / "build" / "fmu_driver"), str(next((tmp / "xs" / "binaries" / "linux64").glob("*.so"))),
-                (tmp / "xs" / "resources").as_uri(), lim_md.md.guid]  # fmt: skip
+    lim_head = [str(ROOT / "build" / "fmu_driver"), *unpack(lim_fmu, tmp / "xs"), lim_md.md.guid]
     lim_md.close()
 
     def driver(amp: tuple[float, ...], *sets: str, stops: bool = False) -> list[str]:
@@ -180,7 +197,7 @@ def main() -> int:
     print(f"{'scenario / run':48s} {'wall s':>9s} {'x real time':>12s}")
     counters = {}
     for sc in scenarios:
-        sets = [f"{vr['gravity[3]']}={sc.gravity_z}", *(f"{vr[f'q0[{i + 1}]']}={v}" for i, v in enumerate(sc.q0))]
+        sets = scenario_sets(vr, sc)
         c = best_of(driver(sc.amp, *sets))
         cd = best_of(driver(sc.amp, *sets, "derivatives"))
         fmpy_wall, events = fmpy_run(r, sc, steps)
@@ -205,7 +222,7 @@ def main() -> int:
             f"(FMPy run: {events})"
         )
     sc = scenarios[0]
-    sets = [f"{vr['gravity[3]']}={sc.gravity_z}", *(f"{vr[f'q0[{i + 1}]']}={v}" for i, v in enumerate(sc.q0))]
+    sets = scenario_sets(vr, sc)
     off, on = counters["open-loop"], best_of(driver(sc.amp, *sets, stops=True))
     counters["open-loop, stops on"] = on
     print(f"{'open-loop: stops off (as above, C)':48s} {off['wall']:9.4f} {rtf(off['wall']):12.0f}")
@@ -215,14 +232,16 @@ def main() -> int:
         f"friction events {on['events']:.0f} (off: {off['events']:.0f}); CVODE steps {on['steps']:.0f} "
         f"(off: {off['steps']:.0f})"
     )
-    floor = best_of(driver((0.01,) * n, f"{vr['gravity[3]']}=0", f"i{vr['friction_model']}=0"))
+    floor = best_of(driver((FLOOR_AMP,) * n, *floor_sets(vr)))
     counters["floor"] = floor
     print(f"{'floor: one CVODE step per step (C)':48s} {floor['wall']:9.4f} {rtf(floor['wall']):12.0f}")
     for name, run in counters.items():
         listed = ", ".join(f"{k} {v:.0f}" for k, v in run.items() if k != "wall")
         print(f"{name}: {listed}; {run['wall'] / steps * 1e6:.1f} us per communication step")
-    print("targets: FMU from C >= 300x real time (open-loop), >= 450x (hanging), >= 2x Pinocchio C++ + CVODE; "
-          "through FMPy >= 60x real time")
+    print(
+        "targets: FMU from C >= 300x real time (open-loop), >= 450x (hanging), >= 2x Pinocchio C++ + CVODE; "
+        "through FMPy >= 60x real time"
+    )
     return 0
 
 

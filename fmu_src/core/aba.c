@@ -21,9 +21,12 @@
  */
 #include "model_internal.h"
 
-/* work_A slots per body */
+/* work_A slots per body; after the last body, ABA_FACTORED: 1 while the slots hold a call's factorization
+ * (R, P, U, D at its q and locked set, O_Q and O_LK), 0 before the first call and after manip_finalize. The
+ * response's own force and torque (O_PR, O_UR) do not disturb it. */
 enum { O_R = 0, O_P = 9, O_A = 12, O_B = 21, O_C = 30, O_PA = 39, O_C6 = 45, O_U = 51, O_D = 57, O_u = 58, O_V = 59,
-       SLOT = 65 };
+       O_Q = 65, O_LK = 66, O_PR = 67, O_UR = 73, SLOT = 74 };
+#define ABA_FACTORED(m) (work_A(m)[SLOT * (m)->n])
 
 /* [n; f] = I [w; v] with blocks A, B, C */
 static inline void inertia_apply(const double *A, const double *B, const double *C, const double *w,
@@ -95,6 +98,8 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         double *R = s + O_R, *P = s + O_P, *A = s + O_A, *B = s + O_B, *C = s + O_C, *pA = s + O_PA, *c6 = s + O_C6;
         double *vi = s + O_V;
         body_local(b, q[i], R, P);
+        s[O_Q] = q[i];
+        s[O_LK] = locked && locked[i];
         double t[3], wi[3], vv[3];
         v3_cross(t, w, P);
         v3_add(t, t, v);
@@ -207,9 +212,10 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         v3_copy(al, ali);
         v3_copy(a, ai);
     }
+    ABA_FACTORED(m) = 1.0;
     for (int i = 0; i < n; ++i)
         if (!isfinite(qdd[i]))
-            return manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
+            return ABA_FACTORED(m) = 0.0, manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
                               "singular there, or the state and inputs overflow the recursion", i + 1);
     return MANIP_OK;
 }
@@ -223,4 +229,71 @@ int manip_aba_locked(manip_model *m, const double *q, const double *qd, const do
                      double *qdd, double *tau_hold)
 {
     return aba_kernel(m, q, qd, tau, locked, qdd, tau_hold);
+}
+
+void manip_aba_forget(manip_model *m)
+{
+    ABA_FACTORED(m) = 0.0;
+}
+
+/* Passes 2 and 3 on the last call's articulated inertias with every term that does not depend on tau removed
+ * (velocity products, gravity): p'^A_i = sum over children of X^T p'^a, u'_i = dtau_i - S^T p'^A_i,
+ * p'^a_i = p'^A_i + U_i u'_i / D_i (locked: p'^A_i), then a'_i = X a'_{i-1}, dqdd_i = (u'_i - U_i^T a'_i) / D_i
+ * (locked: dhold_i = dtau_i - u'_i + U_i^T a'_i, the derivative of pass 3's tau_hold = M_LF dqdd_F),
+ * a'_i += S dqdd_i. */
+int manip_aba_response(manip_model *m, const double *dtau, double *dqdd, double *dhold, double *q_factored,
+                       int *locked_factored)
+{
+    int rc = manip_check_ready(m, dtau, m->n, "dtau");
+    if (rc) return rc;
+    if (ABA_FACTORED(m) != 1.0)
+        return manip_fail(m, MANIP_ESTATE, "no articulated-body factorization to respond with: call manip_aba or "
+                          "manip_aba_locked first (manip_finalize discards it)");
+    const int n = m->n;
+    double *ws = work_A(m);
+    for (int i = 0; i < n; ++i)
+        for (int r = 0; r < 6; ++r) ws[SLOT * i + O_PR + r] = 0.0;
+    for (int i = n - 1; i >= 0; --i) {
+        const manip_body *b = &m->body[i];
+        double *s = ws + SLOT * i, *pr = s + O_PR;
+        const double *U = s + O_U;
+        const int k = b->type == MANIP_REVOLUTE ? 2 : 5;
+        s[O_UR] = dtau[i] - pr[k];
+        if (i == 0) break;
+        double pa[6];
+        const double uD = s[O_LK] != 0.0 ? 0.0 : s[O_UR] / s[O_D];
+        for (int r = 0; r < 6; ++r) pa[r] = pr[r] + U[r] * uD;
+        double *pp = ws + SLOT * (i - 1) + O_PR, Rn[3], Rf[3];
+        const double *R = s + O_R, *P = s + O_P;
+        m3_mul_v(Rn, R, pa);
+        m3_mul_v(Rf, R, pa + 3);
+        v3_cross_add(Rn, P, Rf);
+        v3_add(pp, pp, Rn);
+        v3_add(pp + 3, pp + 3, Rf);
+    }
+    double al[3] = {0, 0, 0}, a[3] = {0, 0, 0};
+    for (int i = 0; i < n; ++i) {
+        const manip_body *b = &m->body[i];
+        const double *s = ws + SLOT * i, *R = s + O_R, *P = s + O_P, *U = s + O_U;
+        double t[3], ai[3], ali[3];
+        v3_cross(t, al, P);
+        v3_add(t, t, a);
+        m3t_mul_v(ai, R, t);
+        m3t_mul_v(ali, R, al);
+        const double Ua = v3_dot(U, ali) + v3_dot(U + 3, ai);
+        double d = 0.0;
+        if (s[O_LK] != 0.0) {
+            if (dhold) dhold[i] = dtau[i] - s[O_UR] + Ua;
+        }
+        else
+            d = (s[O_UR] - Ua) / s[O_D];
+        dqdd[i] = d;
+        if (b->type == MANIP_REVOLUTE) ali[2] += d;
+        else ai[2] += d;
+        v3_copy(al, ali);
+        v3_copy(a, ai);
+        if (q_factored) q_factored[i] = s[O_Q];
+        if (locked_factored) locked_factored[i] = s[O_LK] != 0.0;
+    }
+    return MANIP_OK;
 }

@@ -184,6 +184,14 @@ int manip_fd_cholesky(manip_model *m, const double *q, const double *qd, const d
  * (M qdd + V + G restricted to row i). tau_hold is left untouched at free joints. */
 int manip_aba_locked(manip_model *m, const double *q, const double *qd, const double *tau, const int *locked,
                      double *qdd, double *tau_hold);
+/* What a change dtau of the applied torque does at the q and locked set of the last manip_aba or
+ * manip_aba_locked call on m: dqdd = M_FF^-1 dtau_F on the free joints (0 on the locked ones) and, where
+ * dhold != NULL, the change of the locked joints' tau_hold, M_LF M_FF^-1 dtau_F (left untouched at free
+ * joints). Both are affine in tau, so this is exact, by two O(n) passes over that call's articulated
+ * inertias. q_factored and locked_factored (n each, may be NULL) receive that call's q and locked set.
+ * MANIP_ESTATE when no call has succeeded since manip_finalize. */
+int manip_aba_response(manip_model *m, const double *dtau, double *dqdd, double *dhold, double *q_factored,
+                       int *locked_factored);
 
 /* ---- lagrange.c: the thesis' trace formula (reference, O(n^4)) -------- */
 /* D(q) (n x n), D_ijk (n x n x n, Dijk[(i*n + j)*n + k]) and D_i (n) of

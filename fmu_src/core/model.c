@@ -279,6 +279,7 @@ int manip_finalize(manip_model *m)
 {
     if (!m) return MANIP_EINVAL;
     m->finalized = 0;
+    manip_aba_forget(m);
     m->error[0] = '\0';
     const int n = m->n;
     if (!finite3(m->gravity)) return manip_fail(m, MANIP_EINVAL, "gravity is not finite");

@@ -28,6 +28,8 @@ int manip_fail(manip_model *m, int status, const char *fmt, ...)
 /* Finalized, and every x[0..count) finite (x may be NULL). */
 int manip_check_ready(manip_model *m, const double *x, int count, const char *what);
 void manip_inertia_matrix(const double *in6, double *I);
+/* aba.c: the last call's factorization no longer holds (the bodies changed). */
+void manip_aba_forget(manip_model *m);
 void manip_joint_pre_post(const manip_joint *J, double *Rpre, double *ppre, double *Rpost, double *ppost);
 
 /* ^{i-1}R_i and ^{i-1}P_i of body i at joint value q (Craig's notation). */

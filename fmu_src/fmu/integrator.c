@@ -411,14 +411,32 @@ static void undo_step(fmu_instance *fi, int events0)
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
 #define FMU_RESPONSE_DQ 1e-2
 
+/* torque_response's dqdd, with every joint free, from the articulated inertias of the last ABA call
+ * (manip_aba_response: exact at that call's q), where that call was in this mode within FMU_RESPONSE_DQ of q.
+ * At a communication point that is one of CVODE's last right-hand sides: M need not be factored again. */
+static int aba_responds(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
+{
+    const int n = fi->n;
+    for (int i = 0; i < n; ++i)
+        if (fi->stuck[i] || fi->at_limit[i]) return 0;
+    double q_f[MANIP_MAX_DOF];
+    int locked_f[MANIP_MAX_DOF];
+    if (manip_aba_response(fi->model, dtau, dqdd, NULL, q_f, locked_f)) return 0;
+    for (int i = 0; i < n; ++i)
+        if (locked_f[i] || fabs(q[i] - q_f[i]) > FMU_RESPONSE_DQ) return 0;
+    return 1;
+}
+
 /* dqdd = M_FF(q)^-1 dtau_F on the free joints, 0 on the locked ones: the change of qdd when the
  * applied torque changes by dtau at the same state (tau = M qdd + V + G + tau_f, and neither V, G nor a
  * sliding joint's friction depends on tau; a locked joint has qdd = 0, and the free ones see M_FF).
- * M_FF is factored again when the mode changed or q moved more than FMU_RESPONSE_DQ from where it was:
+ * With every joint free, the last ABA call answers where it can (aba_responds). Otherwise M_FF's Cholesky
+ * factor does, factored again when the mode changed or q moved more than FMU_RESPONSE_DQ from where it was:
  * it is used for a correction, to about that relative accuracy. With the factor comes T = M_LF M_FF^-1,
  * the locked joints' share of a torque on the free ones (see modes_hold). */
 static int torque_response(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
 {
+    if (aba_responds(fi, q, dtau, dqdd)) return 0;
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
     int fresh = cv->resp_valid;

@@ -78,6 +78,123 @@ static void test_rr(void)
     }
 }
 
+/* A random MDH chain of n joints, revolute and prismatic, with armature and full link inertias. */
+static manip_model *random_chain(int n)
+{
+    manip_model *m = manip_create(n, NULL, 0);
+    if (!m) return NULL;
+    for (int i = 0; i < n; ++i) {
+        manip_joint *J = &m->joint[i];
+        J->type = i % 3 == 2 ? MANIP_PRISMATIC : MANIP_REVOLUTE;
+        J->a = urand(0, 0.5); J->alpha = urand(-2, 2); J->d = urand(0, 0.3); J->theta = urand(-1, 1);
+        J->armature = urand(0, 0.05);
+        manip_link *L = &m->link[i];
+        L->mass = urand(0.5, 3);
+        for (int k = 0; k < 3; ++k) L->com[k] = urand(-0.2, 0.2);
+        L->inertia[0] = urand(0.03, 0.05); L->inertia[1] = urand(0.03, 0.05); L->inertia[2] = urand(0.03, 0.05);
+        for (int k = 3; k < 6; ++k) L->inertia[k] = urand(-0.004, 0.004);
+    }
+    m->gravity[2] = -9.81;
+    return manip_finalize(m) == MANIP_OK ? m : NULL;
+}
+
+/* x = A^-1 b for a small dense A (k x k, row stride lda) by Gaussian elimination with partial pivoting. */
+static void dense_solve(int k, int lda, const double *A_in, const double *b_in, double *x)
+{
+    double A[64 * 64], b[64];
+    for (int r = 0; r < k; ++r) {
+        b[r] = b_in[r];
+        for (int c = 0; c < k; ++c) A[r * k + c] = A_in[r * lda + c];
+    }
+    for (int c = 0; c < k; ++c) {
+        int p = c;
+        for (int r = c + 1; r < k; ++r) if (fabs(A[r * k + c]) > fabs(A[p * k + c])) p = r;
+        for (int j = 0; j < k; ++j) { double t = A[c * k + j]; A[c * k + j] = A[p * k + j]; A[p * k + j] = t; }
+        double t = b[c]; b[c] = b[p]; b[p] = t;
+        for (int r = c + 1; r < k; ++r) {
+            const double f = A[r * k + c] / A[c * k + c];
+            for (int j = c; j < k; ++j) A[r * k + j] -= f * A[c * k + j];
+            b[r] -= f * b[c];
+        }
+    }
+    for (int r = k - 1; r >= 0; --r) {
+        double s = b[r];
+        for (int j = r + 1; j < k; ++j) s -= A[r * k + j] * x[j];
+        x[r] = s / A[r * k + r];
+    }
+}
+
+/* manip_aba_response: the change of qdd (and of a locked joint's holding torque) for a change of tau, at the
+ * last ABA call's q. References: the RR arm's closed-form M (dqdd = M^-1 dtau; joint 1 locked:
+ * dqdd_2 = dtau_2 / M22, dhold_1 = M12 dtau_2 / M22), and on random chains of 2..12 joints,
+ * CRBA's M with a dense solve of M_FF, and the difference of two ABA calls (tau and tau + dtau). */
+static void test_aba_response(void)
+{
+    const double l1 = 0.7, l2 = 0.4, m1 = 2.0, m2 = 1.3;
+    manip_model *m = rr_arm(l1, l2, m1, m2, 9.81);
+    check_true("rr model builds", m != NULL);
+    if (!m) return;
+    double q[2] = {0.3, -1.1}, qd[2] = {0.5, -2}, tau[2] = {1, 2}, qdd[2], dtau[2] = {0.7, -0.4}, d[2], qf[2];
+    int lf[2];
+    check_true("no factorization before ABA", manip_aba_response(m, dtau, d, NULL, NULL, NULL) == MANIP_ESTATE &&
+               strstr(manip_error(m), "manip_aba"));
+    manip_aba(m, q, qd, tau, qdd);
+    check_true("response ok", manip_aba_response(m, dtau, d, NULL, qf, lf) == MANIP_OK);
+    const double c2 = cos(q[1]), M11 = l2 * l2 * m2 + 2 * l1 * l2 * m2 * c2 + l1 * l1 * (m1 + m2),
+                 M12 = l2 * l2 * m2 + l1 * l2 * m2 * c2, M22 = l2 * l2 * m2, det = M11 * M22 - M12 * M12;
+    check_close("rr dqdd1 = (M^-1 dtau)_1", d[0], (M22 * dtau[0] - M12 * dtau[1]) / det, 1e-12);
+    check_close("rr dqdd2 = (M^-1 dtau)_2", d[1], (M11 * dtau[1] - M12 * dtau[0]) / det, 1e-12);
+    check_true("rr factored at q, nothing locked", qf[0] == q[0] && qf[1] == q[1] && !lf[0] && !lf[1]);
+    const int locked[2] = {1, 0};
+    double hold[2], dhold[2] = {NAN, NAN};
+    manip_aba_locked(m, q, qd, tau, locked, qdd, hold);
+    check_true("locked response ok", manip_aba_response(m, dtau, d, dhold, NULL, lf) == MANIP_OK);
+    check_close("rr locked: dqdd1 = 0", d[0], 0.0, 0.0);
+    check_close("rr locked: dqdd2 = dtau2 / M22", d[1], dtau[1] / M22, 1e-12);
+    check_close("rr locked: dhold1 = M12 dtau2 / M22", dhold[0], M12 * dtau[1] / M22, 1e-12);
+    check_true("rr locked: free joint's dhold untouched, locked set reported", isnan(dhold[1]) && lf[0] && !lf[1]);
+    check_true("finalize discards it", manip_finalize(m) == MANIP_OK &&
+               manip_aba_response(m, dtau, d, NULL, NULL, NULL) == MANIP_ESTATE);
+    manip_free(m);
+
+    for (int n = 2; n <= 12; ++n) {
+        manip_model *c = random_chain(n);
+        check_true("random chain builds", c != NULL);
+        if (!c) return;
+        double qc[12], qdc[12], tc[12], dt[12], tp[12], a0[12], a1[12], resp[12], M[144], Mff[144], b[12], x[12];
+        double h0[12], h1[12], dh[12];
+        int lk[12], fr[12], nf = 0;
+        for (int i = 0; i < n; ++i) {
+            qc[i] = urand(-2, 2); qdc[i] = urand(-1, 1); tc[i] = urand(-3, 3); dt[i] = urand(-1, 1);
+            tp[i] = tc[i] + dt[i];
+            lk[i] = n > 3 && rand() % 3 == 0;
+            if (!lk[i]) fr[nf++] = i;
+        }
+        manip_mass_matrix(c, qc, M);
+        for (int a = 0; a < nf; ++a) {
+            b[a] = dt[fr[a]];
+            for (int e = 0; e < nf; ++e) Mff[a * nf + e] = M[fr[a] * n + fr[e]];
+        }
+        dense_solve(nf, nf, Mff, b, x);
+        manip_aba_locked(c, qc, qdc, tp, lk, a1, h1);
+        manip_aba_locked(c, qc, qdc, tc, lk, a0, h0); /* the factorization the response uses: at tau */
+        check_true("chain response ok", manip_aba_response(c, dt, resp, dh, NULL, NULL) == MANIP_OK);
+        for (int a = 0; a < nf; ++a) {
+            check_close("chain dqdd = M_FF^-1 dtau_F (CRBA)", resp[fr[a]], x[a], 1e-10);
+            check_close("chain dqdd = ABA(tau + dtau) - ABA(tau)", resp[fr[a]], a1[fr[a]] - a0[fr[a]], 1e-9);
+        }
+        for (int i = 0; i < n; ++i) {
+            if (!lk[i]) continue;
+            double share = 0.0; /* (M_LF M_FF^-1 dtau_F)_i */
+            for (int a = 0; a < nf; ++a) share += M[i * n + fr[a]] * x[a];
+            check_close("chain locked: resp 0", resp[i], 0.0, 0.0);
+            check_close("chain dhold = M_LF M_FF^-1 dtau_F (CRBA)", dh[i], share, 1e-10);
+            check_close("chain dhold = hold(tau + dtau) - hold(tau)", dh[i], h1[i] - h0[i], 1e-9);
+        }
+        manip_free(c);
+    }
+}
+
 static void test_errors(void)
 {
     char msg[MANIP_MSG_LEN];
@@ -109,6 +226,7 @@ int main(void)
 {
     srand(12345);
     test_rr();
+    test_aba_response();
     test_errors();
     printf("%d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;

@@ -1,0 +1,161 @@
+"""The FMU of this checkout against the FMU of an earlier revision, on bench/fmu_sim.py's motions, in one run.
+
+A real-time factor on this VM moves by up to 3x from day to day, so a target set as "N x real time" on one
+day cannot be checked on another. This script builds the Panda FMU of an earlier revision REV (its own C
+sources, its own `manip build`, the same SUNDIALS as build/) beside this checkout's, and times both under
+the same C master (build/fmu_driver) in ROUNDS alternating rounds, each keeping its best: the speedup is
+measured within the same minutes.
+
+    python bench/fmu_against.py [--rev REV] [--stop 10] [--rounds 8]
+
+REV defaults to BASELINE, the revision the Co-Simulation's real-time targets of the analytic-Jacobian
+issue were stated against (the last one whose CVODE built its Jacobian from difference quotients). It must
+have `bench/fmu_sim.py`'s friction and `build_fmu(..., platforms=...)`, as every revision from it on has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
+from pathlib import Path
+
+from fmpy import read_model_description
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench.fmu_sim import FLOOR_AMP, FRICTION, TOL, H, floor_sets, panda_scenarios, scenario_sets, unpack  # noqa: E402
+from harness.fmu.build import build_fmu  # noqa: E402
+from harness.robots.presets import panda  # noqa: E402
+
+BASELINE = "bfb5a97"
+
+# Run inside the earlier revision's tree, with its harness first on sys.path: its own `manip build`.
+PACKAGE = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import harness
+from harness.fmu.build import build_fmu
+from harness.robots.presets import panda
+from harness.robots.robot import Friction
+assert harness.__file__.startswith(sys.argv[1]), harness.__file__
+v, c, s, sv, smooth = map(float, sys.argv[3:8])
+robot = panda().with_friction(Friction(viscous=v, coulomb=c, static=s, stribeck_velocity=sv,
+                                       smooth_velocity=smooth)).without_limits()
+build_fmu(robot, sys.argv[2], 2, friction_model="stick_slip", platforms=("x86_64-linux",))
+"""
+
+
+def run(cmd: list[str], what: str, cwd: Path | None = None, env: dict[str, str] | None = None) -> None:
+    p = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env)
+    if p.returncode:
+        sys.exit(f"fmu_against: {what} failed (exit {p.returncode}):\n{p.stdout[-2000:]}{p.stderr[-2000:]}")
+
+
+def cmake_cache(key: str) -> str:
+    """A value from build/CMakeCache.txt (`make build` configured it)."""
+    for line in (ROOT / "build" / "CMakeCache.txt").read_text().splitlines():
+        if line.startswith(key + ":"):
+            return line.split("=", 1)[1]
+    return ""
+
+
+def revision_fmu(rev: str, work: Path) -> Path:
+    """The Panda FMU of revision REV: its tree from `git archive`, its C library, its own packaging."""
+    tree = work / "tree"
+    tree.mkdir()
+    archive = work / "tree.tar"
+    run(["git", "-C", str(ROOT), "archive", "--format=tar", "-o", str(archive), rev], f"git archive {rev}")
+    with tarfile.open(archive) as t:
+        t.extractall(tree, filter="data")
+    build = tree / "build"
+    run(["cmake", "-S", str(tree / "fmu_src"), "-B", str(build), "-DCMAKE_BUILD_TYPE=Release",
+         f"-DFMI_HEADERS_DIR={cmake_cache('FMI_HEADERS_DIR')}", f"-DSUNDIALS_ROOT={cmake_cache('SUNDIALS_ROOT')}"],
+        f"configuring {rev}'s fmu_src")  # fmt: skip
+    run(
+        ["cmake", "--build", str(build), "-j", "2", "--target", "manipcore", "manip_fmi2"],
+        f"building {rev}'s manipcore and manip_fmi2",
+    )
+    fmu = work / "panda.fmu"
+    fr = FRICTION
+    args = [fr.viscous, fr.coulomb, fr.static, fr.stribeck_velocity, fr.smooth_velocity]
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    run([sys.executable, "-c", PACKAGE, str(tree), str(fmu), *map(repr, args)], f"packaging {rev}'s FMU",
+        cwd=tree, env=env)  # fmt: skip
+    return fmu
+
+
+class Driven:
+    """One FMU under build/fmu_driver: its binary, resources, GUID and value references."""
+
+    def __init__(self, fmu: Path, dest: Path) -> None:
+        md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.head = [str(ROOT / "build" / "fmu_driver"), *unpack(fmu, dest), md.guid]
+        n = sum(1 for name in self.vr if name.startswith("tau["))
+        self.tail = [str(n), *(str(self.vr[f"tau[{i + 1}]"]) for i in range(n))]
+
+    def time(self, stop: float, amp: tuple[float, ...], sets: list[str]) -> dict[str, float]:
+        cmd = [*self.head, str(stop), str(H), str(TOL), ",".join(map(str, amp)), *self.tail, *sets]
+        p = subprocess.run(cmd, capture_output=True, text=True)
+        if p.returncode:
+            sys.exit(f"fmu_against: fmu_driver failed (exit {p.returncode}): {p.stderr.strip()}")
+        out = p.stdout.split()
+        return dict(zip(out[::2], map(float, out[1::2]), strict=True))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--rev", default=BASELINE, help=f"the earlier revision (default {BASELINE})")
+    ap.add_argument("--stop", type=float, default=10.0, help="simulated seconds per run")
+    ap.add_argument("--rounds", type=int, default=8, help="alternating rounds (each side keeps its best)")
+    args = ap.parse_args()
+    if args.stop <= 0 or args.rounds < 1:
+        ap.error("--stop must be > 0 and --rounds >= 1")
+    if not (ROOT / "build" / "fmu_driver").exists():
+        sys.exit("fmu_against: build/fmu_driver not found: run `make build`")
+    rev = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", f"{args.rev}^{{commit}}"],
+                         capture_output=True, text=True)  # fmt: skip
+    if rev.returncode:
+        sys.exit(f"fmu_against: {args.rev!r} is not a revision of this repository ({rev.stderr.strip()})")
+    head = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"], capture_output=True,
+                          text=True).stdout.strip()  # fmt: skip
+    robot = panda().with_friction(FRICTION).without_limits()
+    with tempfile.TemporaryDirectory(prefix="manip-against-") as tmp:
+        work = Path(tmp)
+        (work / "rev").mkdir()
+        sides = {
+            rev.stdout.strip(): Driven(revision_fmu(args.rev, work / "rev"), work / "rev" / "x"),
+            head: Driven(build_fmu(robot, work / "head.fmu", 2, friction_model="stick_slip",
+                                   platforms=("x86_64-linux",)), work / "x"),
+        }  # fmt: skip
+        motions = [(sc.name, sc.amp, sc) for sc in panda_scenarios(robot)]
+        motions.append(("floor", (FLOOR_AMP,) * robot.n, None))
+        print(
+            f"Panda-7, {args.stop:g} s, h = {H:g} s, tolerance {TOL:g}; {args.rounds} alternating rounds, best of each"
+        )
+        print(
+            f"{'motion':10s} {'revision':>14s} {'wall s':>9s} {'x real time':>12s} {'CVODE steps':>12s} {'all rhs':>8s}"
+        )
+        for name, amp, sc in motions:
+            best: dict[str, dict[str, float]] = {}
+            for _ in range(args.rounds):
+                for label, d in sides.items():
+                    sets = floor_sets(d.vr) if sc is None else scenario_sets(d.vr, sc)
+                    r = d.time(args.stop, amp, sets)
+                    if label not in best or r["wall"] < best[label]["wall"]:
+                        best[label] = r
+            for label, r in best.items():
+                print(f"{name:10s} {label:>14s} {r['wall']:9.4f} {args.stop / r['wall']:12.0f} {r['steps']:12.0f} "
+                      f"{r['rhs'] + r.get('rhs_jac', 0):8.0f}")  # fmt: skip
+            old, new = (best[k]["wall"] for k in sides)
+            print(f"{'':10s} {head} is {old / new:.2f}x as fast as {rev.stdout.strip()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
