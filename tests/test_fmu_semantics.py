@@ -344,3 +344,28 @@ def test_held_inputs_that_jump_are_absorbed_into_cvodes_history(fmus, inputs):
     s = stats[1e-6]
     assert s["steps"] < 1.25 * 3000
     assert s["input_jumps"] > 3000 - s["reinits"] - 30
+
+
+def test_a_fast_arm_takes_the_held_inputs_response_from_its_last_aba_call(fmus):
+    """Where q outruns M_FF's factor (0.01 in a few points), the FMU takes the held inputs' response
+    M^-1 dtau from the articulated inertias of CVODE's last right-hand side (manip_aba_response) instead of
+    factoring M. The Panda without gravity, viscous friction 1 N m s/rad, held sinusoids of up to 30 N m:
+    its joints reach 30 rad/s. At tolerance 1e-6, q agrees with a run at 1e-10 to 1.5e-3 (6.9e-4 measured),
+    in under 1.25 CVODE steps per communication step (2,072 in 2,000). The step count tells a wrong response:
+    9.2x as many steps without it, 3.5x with it 10 % short, 6.8x with it 50 % long."""
+    from harness.robots.robot import Friction
+
+    fr = Friction(viscous=1.0, coulomb=0.0, static=0.0, stribeck_velocity=0.0)
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_viscous_1")
+    amp, phase = np.array([30.0, 30, 20, 20, 5, 5, 2]), 0.7 * np.arange(7)
+    q, stats = {}, {}
+    for tol in (1e-6, 1e-10):
+        _, out, r = simulate(path, 2.0, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=tol,
+                             friction_model="smooth", **{"gravity[3]": 0.0})  # fmt: skip
+        q[tol], stats[tol] = out["q"], r.statistics()
+        r.close()
+    assert (np.abs(np.diff(q[1e-10], axis=0)) / H).max() > 25.0  # fast: 0.01 rad in under half a millisecond
+    assert np.abs(q[1e-6] - q[1e-10]).max() < 1.5e-3
+    s = stats[1e-6]
+    assert s["steps"] < 1.25 * 2000
+    assert s["aba_responses"] > 0.9 * s["input_jumps"] > 0.9 * 1990

@@ -33,6 +33,7 @@ enum {
     FMU_STAT_INPUT_JUMPS,  /* communication points where held inputs jumped: Nordsieck z1 recomputed */
     FMU_STAT_LIMIT_EVENTS, /* impacts on the joint stops and departures from them */
     FMU_STAT_MODES_KEPT,   /* communication points whose stick-slip check the last right-hand side decided */
+    FMU_STAT_ABA_RESPONSES, /* input jumps whose response M_FF^-1 dtau the last ABA call gave (no M factored) */
     FMU_NSTATS
 };
 

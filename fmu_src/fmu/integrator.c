@@ -71,13 +71,16 @@ struct fmu_integrator {
     long reused;         /* root-function calls served by rhs_tau_f (FMU_STAT_ROOTS_REUSED) */
     double *u_end;       /* the inputs (tau, f_ext, n_ext) at the last step's end, as that step saw them (n + 6) */
     long jumps;          /* communication points where the inputs jumped (FMU_STAT_INPUT_JUMPS) */
-    /* M_FF(q_resp), the mass matrix of the joints free in mode stuck_resp, Cholesky-factored (see
-     * torque_response): nfree, their indices, the factor (n x n storage), q_resp, stuck_resp. */
-    int resp_valid, nfree;
+    /* torque_response's span: it began at q_resp in mode stuck_resp (resp_valid), has served resp_points
+     * communication points, and follows a quick one (resp_quick). Where resp_factored, M_FF(q_resp), the mass
+     * matrix of the joints free in that mode, is Cholesky-factored: nfree, their indices, the factor (n x n
+     * storage). */
+    int resp_valid, resp_factored, resp_points, resp_quick, nfree;
     int *free_index, *stuck_resp;
     double *M, *L_resp, *q_resp;
     double *T_resp;      /* M_LF M_FF^-1 at q_resp: row l of a locked joint, the columns of the free ones (n x n) */
     long modes_kept;     /* communication points whose mode check the last right-hand side decided (FMU_STAT_MODES_KEPT) */
+    long aba_responses;  /* torque responses aba_responds gave (FMU_STAT_ABA_RESPONSES) */
     double *jac_work;    /* dqdd/dq, dqdd/dqd (n x n each) and qdd (n) of the analytic Jacobian (jacobian) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
@@ -410,10 +413,13 @@ static void undo_step(fmu_instance *fi, int events0)
 
 /* How far q may move from where M_FF was factored before torque_response factors it again. */
 #define FMU_RESPONSE_DQ 1e-2
+/* A span of q (within FMU_RESPONSE_DQ, one mode) that lasted fewer communication points than this is quick:
+ * a factor of M_FF (CRBA and Cholesky, about four times aba_responds' cost) would not pay for itself. */
+#define FMU_RESPONSE_SPAN 8
 
 /* torque_response's dqdd, with every joint free, from the articulated inertias of the last ABA call
  * (manip_aba_response: exact at that call's q), where that call was in this mode within FMU_RESPONSE_DQ of q.
- * At a communication point that is one of CVODE's last right-hand sides: M need not be factored again. */
+ * At a communication point that is one of CVODE's last right-hand sides: M need not be factored. */
 static int aba_responds(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
 {
     const int n = fi->n;
@@ -427,44 +433,62 @@ static int aba_responds(fmu_instance *fi, const double *q, const double *dtau, d
     return 1;
 }
 
+/* M_FF(q) for mode fi->stuck | fi->at_limit, Cholesky-factored, and with it T = M_LF M_FF^-1 for the stuck rows
+ * (modes_hold's); the span restarts at q. */
+static int factor_response(fmu_instance *fi, const double *q)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    cv->resp_valid = 0;
+    if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
+    int nf = 0;
+    for (int i = 0; i < n; ++i)
+        if (!fi->stuck[i] && !fi->at_limit[i]) cv->free_index[nf++] = i;
+    for (int a = 0; a < nf; ++a)
+        for (int b = 0; b < nf; ++b) cv->L_resp[a * nf + b] = cv->M[cv->free_index[a] * n + cv->free_index[b]];
+    if (chol_factor(cv->L_resp, nf, nf)) return -1;
+    cv->nfree = nf;
+    for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric (stuck rows: modes_hold's) */
+        double *T = cv->T_resp + (size_t)l * n, t[MANIP_MAX_DOF];
+        for (int i = 0; i < n; ++i) T[i] = 0.0;
+        if (!cv->nfric || !fi->stuck[l]) continue;
+        for (int a = 0; a < nf; ++a) t[a] = cv->M[cv->free_index[a] * n + l];
+        chol_solve(cv->L_resp, nf, nf, t);
+        for (int a = 0; a < nf; ++a) T[cv->free_index[a]] = t[a];
+    }
+    memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
+    cv->resp_valid = cv->resp_factored = 1;
+    return 0;
+}
+
 /* dqdd = M_FF(q)^-1 dtau_F on the free joints, 0 on the locked ones: the change of qdd when the
  * applied torque changes by dtau at the same state (tau = M qdd + V + G + tau_f, and neither V, G nor a
  * sliding joint's friction depends on tau; a locked joint has qdd = 0, and the free ones see M_FF).
- * With every joint free, the last ABA call answers where it can (aba_responds). Otherwise M_FF's Cholesky
- * factor does, factored again when the mode changed or q moved more than FMU_RESPONSE_DQ from where it was:
- * it is used for a correction, to about that relative accuracy. With the factor comes T = M_LF M_FF^-1,
- * the locked joints' share of a torque on the free ones (see modes_hold). */
+ * It is used for a correction, to about FMU_RESPONSE_DQ's relative accuracy: points within that of q_resp,
+ * in one mode, form a span. A span factors M_FF once and serves its points from the factor (factor_response),
+ * except after a quick span (q moves fast), where with every joint free the last ABA call answers
+ * (aba_responds: two O(n) passes) and nothing is factored. */
 static int torque_response(fmu_instance *fi, const double *q, const double *dtau, double *dqdd)
 {
-    if (aba_responds(fi, q, dtau, dqdd)) return 0;
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
-    int fresh = cv->resp_valid;
-    for (int i = 0; i < n && fresh; ++i)
+    int in_span = cv->resp_valid;
+    for (int i = 0; i < n && in_span; ++i)
         if ((fi->stuck[i] || fi->at_limit[i]) != cv->stuck_resp[i] || fabs(q[i] - cv->q_resp[i]) > FMU_RESPONSE_DQ)
-            fresh = 0;
-    if (!fresh) {
-        cv->resp_valid = 0;
-        if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
-        int nf = 0;
-        for (int i = 0; i < n; ++i)
-            if (!fi->stuck[i] && !fi->at_limit[i]) cv->free_index[nf++] = i;
-        for (int a = 0; a < nf; ++a)
-            for (int b = 0; b < nf; ++b) cv->L_resp[a * nf + b] = cv->M[cv->free_index[a] * n + cv->free_index[b]];
-        if (chol_factor(cv->L_resp, nf, nf)) return -1;
-        cv->nfree = nf;
+            in_span = 0;
+    if (!in_span) {
+        cv->resp_quick = cv->resp_valid && cv->resp_points < FMU_RESPONSE_SPAN;
         memcpy(cv->q_resp, q, (size_t)n * sizeof(double));
         for (int i = 0; i < n; ++i) cv->stuck_resp[i] = fi->stuck[i] || fi->at_limit[i];
-        for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric (stuck rows: modes_hold's) */
-            double *T = cv->T_resp + (size_t)l * n, t[MANIP_MAX_DOF];
-            for (int i = 0; i < n; ++i) T[i] = 0.0;
-            if (!cv->nfric || !fi->stuck[l]) continue;
-            for (int a = 0; a < nf; ++a) t[a] = cv->M[cv->free_index[a] * n + l];
-            chol_solve(cv->L_resp, nf, nf, t);
-            for (int a = 0; a < nf; ++a) T[cv->free_index[a]] = t[a];
-        }
         cv->resp_valid = 1;
+        cv->resp_factored = cv->resp_points = 0;
     }
+    ++cv->resp_points;
+    if (!cv->resp_factored && cv->resp_quick && aba_responds(fi, q, dtau, dqdd)) {
+        ++cv->aba_responses;
+        return 0;
+    }
+    if (!cv->resp_factored && factor_response(fi, q)) return -1;
     double b[MANIP_MAX_DOF];
     for (int a = 0; a < cv->nfree; ++a) b[a] = dtau[cv->free_index[a]];
     chol_solve(cv->L_resp, cv->nfree, cv->nfree, b);
@@ -669,4 +693,5 @@ void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS])
     out[FMU_STAT_ROOTS_REUSED] = cv->reused;
     out[FMU_STAT_INPUT_JUMPS] = cv->jumps;
     out[FMU_STAT_MODES_KEPT] = cv->modes_kept;
+    out[FMU_STAT_ABA_RESPONSES] = cv->aba_responses;
 }

@@ -66,7 +66,7 @@ INTEGRATORS = {"bdf": 0, "adams": 1}
 # manip_fmu_statistics' counters, in the order of config.h's FMU_STAT_*
 STATISTICS = (
     "steps", "rhs", "roots", "events", "err_fails", "newton_iters", "lu_setups", "jac_evals", "rhs_jac",
-    "reinits", "roots_reused", "input_jumps", "limit_events", "modes_kept",
+    "reinits", "roots_reused", "input_jumps", "limit_events", "modes_kept", "aba_responses",
 )  # fmt: skip
 
 
