@@ -25,7 +25,7 @@
  * (R, P, U, D at its q and locked set, O_Q and O_LK), 0 before the first call and after manip_finalize. The
  * response's own force and torque (O_PR, O_UR) do not disturb it. */
 enum { O_R = 0, O_P = 9, O_A = 12, O_B = 21, O_C = 30, O_PA = 39, O_C6 = 45, O_U = 51, O_D = 57, O_u = 58, O_V = 59,
-       O_Q = 65, O_LK = 66, O_PR = 67, O_UR = 73, SLOT = 74 };
+       O_Q = 65, O_LK = 66, O_PR = 67, O_UR = 73, O_CS = 74, SLOT = 76 };
 #define ABA_FACTORED(m) (work_A(m)[SLOT * (m)->n])
 
 /* [n; f] = I [w; v] with blocks A, B, C */
@@ -41,14 +41,42 @@ static inline void inertia_apply(const double *A, const double *B, const double 
     v3_add(f, f, t);
 }
 
-/* Parent += X^T I X for rotation R (parent <- child) and offset P. */
-static void inertia_to_parent(const double *R, const double *P, const double *A, const double *B, const double *C,
-                              double *Ap, double *Bp, double *Cp)
+/* out = R X R^T for R = Rx Rz(q) with Rx a signed permutation (b->is_perm): Y = Rz X Rz^T turns rows and
+ * columns 0 and 1 by q (cs = cos, sin), then out_ij = sign_i sign_j Y[perm_i][perm_j]. */
+static inline void congruence_perm(double *out, const manip_body *b, const double *cs, const double *X)
+{
+    const double c = cs[0], s = cs[1];
+    double T[9], Y[9];
+    for (int j = 0; j < 3; ++j) {
+        T[j] = c * X[j] - s * X[3 + j];
+        T[3 + j] = s * X[j] + c * X[3 + j];
+        T[6 + j] = X[6 + j];
+    }
+    for (int i = 0; i < 3; ++i) {
+        Y[3 * i] = c * T[3 * i] - s * T[3 * i + 1];
+        Y[3 * i + 1] = s * T[3 * i] + c * T[3 * i + 1];
+        Y[3 * i + 2] = T[3 * i + 2];
+    }
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            out[3 * i + j] = b->perm_sign[i] * b->perm_sign[j] * Y[3 * b->perm[i] + b->perm[j]];
+}
+
+/* Parent += X^T I X for rotation R (parent <- child; R = Rx Rz(q), cs its turn) and offset P. */
+static void inertia_to_parent(const manip_body *b, const double *cs, const double *R, const double *P,
+                              const double *A, const double *B, const double *C, double *Ap, double *Bp, double *Cp)
 {
     double A1[9], B1[9], C1[9], PC[9], T[9];
-    m3_congruence(A1, R, A);
-    m3_congruence(B1, R, B);
-    m3_congruence(C1, R, C);
+    if (b->is_perm) {
+        congruence_perm(A1, b, cs, A);
+        congruence_perm(B1, b, cs, B);
+        congruence_perm(C1, b, cs, C);
+    }
+    else {
+        m3_congruence(A1, R, A);
+        m3_congruence(B1, R, B);
+        m3_congruence(C1, R, C);
+    }
     /* PC = [P]x C1 */
     for (int k = 0; k < 3; ++k) {
         const double c0 = C1[k], c1 = C1[3 + k], c2 = C1[6 + k];
@@ -97,7 +125,7 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         double *s = ws + SLOT * i;
         double *R = s + O_R, *P = s + O_P, *A = s + O_A, *B = s + O_B, *C = s + O_C, *pA = s + O_PA, *c6 = s + O_C6;
         double *vi = s + O_V;
-        body_local(b, q[i], R, P);
+        body_local_cs(b, q[i], R, P, s + O_CS);
         s[O_Q] = q[i];
         s[O_LK] = locked && locked[i];
         double t[3], wi[3], vv[3];
@@ -121,12 +149,10 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         v3_copy(vi, wi);
         v3_copy(vi + 3, vv);
         /* I_i: A = I_O, B = [h]x, C = m 1 */
-        const double *h = b->mcom, *cm = b->com, cc = v3_dot(cm, cm);
+        const double *h = b->mcom;
+        memcpy(A, b->IO, 9 * sizeof(double));
         for (int r = 0; r < 3; ++r)
-            for (int k = 0; k < 3; ++k) {
-                A[3 * r + k] = b->Ic[3 * r + k] + b->mass * ((r == k ? cc : 0.0) - cm[r] * cm[k]);
-                C[3 * r + k] = r == k ? b->mass : 0.0;
-            }
+            for (int k = 0; k < 3; ++k) C[3 * r + k] = r == k ? b->mass : 0.0;
         B[0] = 0; B[1] = -h[2]; B[2] = h[1];
         B[3] = h[2]; B[4] = 0; B[5] = -h[0];
         B[6] = -h[1]; B[7] = h[0]; B[8] = 0;
@@ -178,7 +204,7 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         /* parent += X^T I^a X, X^T p^a = [R n + P x R f; R f] */
         double *sp = ws + SLOT * (i - 1);
         const double *R = s + O_R, *P = s + O_P;
-        inertia_to_parent(R, P, A, B, C, sp + O_A, sp + O_B, sp + O_C);
+        inertia_to_parent(b, s + O_CS, R, P, A, B, C, sp + O_A, sp + O_B, sp + O_C);
         double Rn[3], Rf[3];
         m3_mul_v(Rn, R, pa);
         m3_mul_v(Rf, R, pa + 3);

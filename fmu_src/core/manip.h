@@ -91,7 +91,12 @@ typedef struct {
     double Rpost[9], ppost[3]; /* body -> user frame i (DH: Tx(a)Rx(alpha); URDF: axis alignment) */
     double mass, com[3], mcom[3];
     double Ic[9];          /* inertia about the COM, body axes */
+    double IO[9];          /* inertia about the body origin, Ic + m ((c.c) 1 - c c^T) */
     double armature;
+    /* Rx as a signed permutation, where it is one (DH twists and URDF angles of 0, +-pi/2, pi; exact after
+     * manip_finalize snaps entries within 1e-14 of 0 or +-1): row i holds perm_sign[i] at column perm[i]. */
+    int is_perm, perm[3];
+    double perm_sign[3];
 } manip_body;
 
 typedef struct manip_model {

@@ -275,6 +275,32 @@ static void merge_point_mass(manip_link *L, double mp, const double *pp)
     v3_copy(L->com, c);
 }
 
+/* Rx within 1e-14 of a signed permutation (cos(pi/2) is 6e-17 in doubles) becomes one exactly, and aba.c turns
+ * inertias through it by moving entries. Any other Rx is left as it is. */
+static void snap_permutation(manip_body *b)
+{
+    const double tol = 1e-14;
+    int used[3] = {0, 0, 0};
+    b->is_perm = 0;
+    for (int i = 0; i < 3; ++i) {
+        int col = -1;
+        for (int j = 0; j < 3; ++j) {
+            const double x = fabs(b->Rx[3 * i + j]);
+            if (fabs(x - 1.0) <= tol) {
+                if (col >= 0) return;
+                col = j;
+            }
+            else if (x > tol) return;
+        }
+        if (col < 0 || used[col]++) return;
+        b->perm[i] = col;
+        b->perm_sign[i] = b->Rx[3 * i + col] > 0.0 ? 1.0 : -1.0;
+    }
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) b->Rx[3 * i + j] = j == b->perm[i] ? b->perm_sign[i] : 0.0;
+    b->is_perm = 1;
+}
+
 int manip_finalize(manip_model *m)
 {
     if (!m) return MANIP_EINVAL;
@@ -315,6 +341,7 @@ int manip_finalize(manip_model *m)
         double Rpre[9], ppre[3];
         manip_joint_pre_post(J, Rpre, ppre, b->Rpost, b->ppost);
         tf_compose(b->Rx, b->px, Rpost_prev, ppost_prev, Rpre, ppre);
+        snap_permutation(b);
         b->type = J->type;
         b->armature = J->armature;
         /* link parameters from user frame i into body frame B_i = A_i Post_i^-1 */
@@ -325,6 +352,10 @@ int manip_finalize(manip_model *m)
         v3_add(b->com, b->com, b->ppost);
         b->mass = L->mass;
         v3_scale(b->mcom, b->com, b->mass);
+        const double cc = v3_dot(b->com, b->com);
+        for (int r = 0; r < 3; ++r)
+            for (int k = 0; k < 3; ++k)
+                b->IO[3 * r + k] = b->Ic[3 * r + k] + b->mass * ((r == k ? cc : 0.0) - b->com[r] * b->com[k]);
         memcpy(Rpost_prev, b->Rpost, sizeof Rpost_prev);
         v3_copy(ppost_prev, b->ppost);
     }

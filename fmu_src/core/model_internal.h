@@ -33,7 +33,8 @@ void manip_aba_forget(manip_model *m);
 void manip_joint_pre_post(const manip_joint *J, double *Rpre, double *ppre, double *Rpost, double *ppost);
 
 /* ^{i-1}R_i and ^{i-1}P_i of body i at joint value q (Craig's notation). */
-static inline void body_local(const manip_body *b, double q, double *R, double *P)
+/* The same, and cs = (cos, sin) of the joint's turn about z (prismatic: (1, 0)): R = Rx Rz(q). */
+static inline void body_local_cs(const manip_body *b, double q, double *R, double *P, double *cs)
 {
     if (b->type == MANIP_REVOLUTE) {
         double s, c;
@@ -44,12 +45,22 @@ static inline void body_local(const manip_body *b, double q, double *R, double *
 #endif
         m3_mul_rotz(R, b->Rx, c, s);
         v3_copy(P, b->px);
+        cs[0] = c;
+        cs[1] = s;
     } else {
         memcpy(R, b->Rx, 9 * sizeof(double));
         P[0] = b->px[0] + b->Rx[2] * q;
         P[1] = b->px[1] + b->Rx[5] * q;
         P[2] = b->px[2] + b->Rx[8] * q;
+        cs[0] = 1.0;
+        cs[1] = 0.0;
     }
+}
+
+static inline void body_local(const manip_body *b, double q, double *R, double *P)
+{
+    double cs[2];
+    body_local_cs(b, q, R, P, cs);
 }
 
 /* rnea_derivatives.c's stages, on work_K: the outward pass at (q, qd, qdd) (qdd NULL: 0); from the pass at

@@ -195,6 +195,46 @@ static void test_aba_response(void)
     }
 }
 
+/* manip_finalize snaps a fixed rotation within 1e-14 of a signed permutation (URDF angles of pi/2, DH twists of
+ * -pi/2 and pi) to one exactly, and ABA turns inertias through it by moving entries. Reference: the same chain
+ * through ABA's general rotation (is_perm cleared by hand), and the rotation's exact entries. */
+static void test_signed_permutations(void)
+{
+    const double half_pi = 1.5707963267948966, pi = 3.141592653589793;
+    manip_model *m = manip_create(6, NULL, 0);
+    check_true("chain allocates", m != NULL);
+    if (!m) return;
+    const double rpy[6][3] = {{0, 0, 0}, {-half_pi, 0, 0}, {half_pi, 0, 0}, {half_pi, 0, half_pi}, {pi, 0, 0},
+                              {0.3, 0, 0}};
+    for (int i = 0; i < 6; ++i) {
+        manip_joint *J = &m->joint[i];
+        J->frame = MANIP_URDF;
+        J->type = i == 4 ? MANIP_PRISMATIC : MANIP_REVOLUTE;
+        for (int k = 0; k < 3; ++k) J->rpy[k] = rpy[i][k];
+        J->xyz[0] = 0.1 * i; J->xyz[2] = 0.2;
+        J->axis[2] = 1;
+        manip_link *L = &m->link[i];
+        L->mass = 1.0 + i;
+        L->com[0] = 0.05; L->com[1] = -0.02 * i; L->com[2] = 0.1;
+        L->inertia[0] = 0.04; L->inertia[1] = 0.05; L->inertia[2] = 0.03; L->inertia[3] = 0.002; L->inertia[5] = -0.001;
+    }
+    check_true("chain finalizes", manip_finalize(m) == MANIP_OK);
+    const manip_body *b1 = &m->body[1];
+    check_true("rpy (-pi/2, 0, 0) is a signed permutation, exactly", b1->is_perm && b1->Rx[0] == 1.0 &&
+               b1->Rx[4] == 0.0 && b1->Rx[5] == 1.0 && b1->Rx[7] == -1.0 && b1->Rx[8] == 0.0);
+    check_true("rpy (0.3, 0, 0) is not", !m->body[5].is_perm);
+    int perms = 0;
+    for (int i = 0; i < 6; ++i) perms += m->body[i].is_perm;
+    check_true("five of the six are", perms == 5);
+    double q[6], qd[6], tau[6], fast[6], general[6];
+    for (int i = 0; i < 6; ++i) { q[i] = urand(-2, 2); qd[i] = urand(-1, 1); tau[i] = urand(-3, 3); }
+    manip_aba(m, q, qd, tau, fast);
+    for (int i = 0; i < 6; ++i) m->body[i].is_perm = 0;
+    manip_aba(m, q, qd, tau, general);
+    for (int i = 0; i < 6; ++i) check_close("ABA through the permutations = through R", fast[i], general[i], 1e-13);
+    manip_free(m);
+}
+
 static void test_errors(void)
 {
     char msg[MANIP_MSG_LEN];
@@ -227,6 +267,7 @@ int main(void)
     srand(12345);
     test_rr();
     test_aba_response();
+    test_signed_permutations();
     test_errors();
     printf("%d passed, %d failed\n", checks - failures, failures);
     return failures ? 1 : 0;
