@@ -27,7 +27,8 @@ FMU from C on a motion that needs one CVODE step per communication step (no fric
 0.01 N m), the fixed cost of a 1 ms co-simulation step.
 
 Runs 1, 2, 3 and the floor are the best of REPEATS = 7 (on a noisy machine single runs vary by
-50 %). Prints real-time factors, ratios and counters.
+50 %); the runs from C go in 7 rounds of every command, so that a slow spell of a few seconds does not
+take all of one scenario's. Prints real-time factors, ratios and counters.
     python bench/fmu_sim.py [--stop 10]
 """
 
@@ -94,13 +95,18 @@ def unpack(fmu: Path, dest: Path) -> tuple[str, str]:
     return str(next((dest / "binaries" / "linux64").glob("*.so"))), (dest / "resources").as_uri()
 
 
-def best_of(cmd: list[str]) -> dict[str, float]:
-    """The fmu_driver run with the least wall time: its 'name value' pairs."""
-    runs = []
+def best_in_rounds(cmds: dict[str, list[str]]) -> dict[str, dict[str, float]]:
+    """Each fmu_driver command's run with the least wall time (its 'name value' pairs), over REPEATS rounds
+    that run every command once: a slow spell of this VM (seconds) lands on a round of each, not on every
+    run of one."""
+    best: dict[str, dict[str, float]] = {}
     for _ in range(REPEATS):
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.split()
-        runs.append(dict(zip(out[::2], map(float, out[1::2]), strict=True)))
-    return min(runs, key=lambda d: d["wall"])
+        for key, cmd in cmds.items():
+            out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.split()
+            run = dict(zip(out[::2], map(float, out[1::2]), strict=True))
+            if key not in best or run["wall"] < best[key]["wall"]:
+                best[key] = run
+    return best
 
 
 def fmpy_run(r: Runner, sc: Scenario, steps: int, derivatives: bool = False) -> tuple[float, int]:
@@ -195,17 +201,19 @@ def main() -> int:
     rtf = lambda wall: stop / wall  # noqa: E731
     print(f"Panda-7, {stop:g} s, stick-slip friction, sinusoidal torques, h = 1 ms, tolerance {TOL:g}")
     print(f"{'scenario / run':48s} {'wall s':>9s} {'x real time':>12s}")
-    counters = {}
+    cmds = {}
     for sc in scenarios:
-        sets = scenario_sets(vr, sc)
-        c = best_of(driver(sc.amp, *sets))
-        cd = best_of(driver(sc.amp, *sets, "derivatives"))
+        cmds[sc.name] = driver(sc.amp, *scenario_sets(vr, sc))
+        cmds[sc.name + " + input derivatives"] = driver(sc.amp, *scenario_sets(vr, sc), "derivatives")
+    cmds["open-loop, stops on"] = driver(scenarios[0].amp, *scenario_sets(vr, scenarios[0]), stops=True)
+    cmds["floor"] = driver((FLOOR_AMP,) * n, *floor_sets(vr))
+    counters = best_in_rounds(cmds)
+    for sc in scenarios:
+        c, cd = counters[sc.name], counters[sc.name + " + input derivatives"]
         fmpy_wall, events = fmpy_run(r, sc, steps)
         fmpy_d_wall, _ = fmpy_run(r, sc, steps, derivatives=True)
         ref_wall, nfev = reference_run(sc, stop)
         peer = pin_cvode_run(sc, stop)
-        counters[sc.name] = c
-        counters[sc.name + " + input derivatives"] = cd
         print(f"{sc.name + ': FMU from C (dlopen + FMI 2)':48s} {c['wall']:9.4f} {rtf(c['wall']):12.0f}")
         print(f"{sc.name + ': FMU from C, input derivatives':48s} {cd['wall']:9.4f} {rtf(cd['wall']):12.0f}")
         print(f"{sc.name + ': FMU through FMPy':48s} {fmpy_wall:9.4f} {rtf(fmpy_wall):12.0f}")
@@ -221,10 +229,7 @@ def main() -> int:
             f"{(fmpy_wall - c['wall']) / steps * 1e6:.1f} us per step; friction events {c['events']:.0f} "
             f"(FMPy run: {events})"
         )
-    sc = scenarios[0]
-    sets = scenario_sets(vr, sc)
-    off, on = counters["open-loop"], best_of(driver(sc.amp, *sets, stops=True))
-    counters["open-loop, stops on"] = on
+    off, on = counters["open-loop"], counters["open-loop, stops on"]
     print(f"{'open-loop: stops off (as above, C)':48s} {off['wall']:9.4f} {rtf(off['wall']):12.0f}")
     print(f"{'open-loop: stops on (C)':48s} {on['wall']:9.4f} {rtf(on['wall']):12.0f}")
     print(
@@ -232,8 +237,7 @@ def main() -> int:
         f"friction events {on['events']:.0f} (off: {off['events']:.0f}); CVODE steps {on['steps']:.0f} "
         f"(off: {off['steps']:.0f})"
     )
-    floor = best_of(driver((FLOOR_AMP,) * n, *floor_sets(vr)))
-    counters["floor"] = floor
+    floor = counters["floor"]
     print(f"{'floor: one CVODE step per step (C)':48s} {floor['wall']:9.4f} {rtf(floor['wall']):12.0f}")
     for name, run in counters.items():
         listed = ", ".join(f"{k} {v:.0f}" for k, v in run.items() if k != "wall")
