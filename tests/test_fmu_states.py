@@ -72,6 +72,34 @@ def test_a_state_round_trips_through_its_bytes_bitwise(fmus, version):
     np.testing.assert_array_equal(continuation(r), first)
 
 
+def test_a_state_restored_into_another_instance_continues_bitwise_like_the_one_that_saved_it(fmus):
+    """An instance with its own history restores a state that another one saved, and both continue bitwise
+    the same: the save restarts torque_response's history (M's factor and its span) as the restore does. The
+    frictionless Panda without gravity under held 0.01 N m sinusoids (q moves less than 0.01, so without the
+    restart the saving instance would go on with the factor from its first points); the second instance first
+    held it at rest, with constant inputs (no factor). Without the restart 1,393 of the 1,400 values differ."""
+    path = fmus.get(preset("panda").without_limits(), 2, key="panda_free")
+    phase = 0.7 * np.arange(7)
+
+    def run(r: Runner, k0: int, steps: int, amp: float) -> np.ndarray:
+        out = []
+        for k in range(k0, k0 + steps):
+            r.set_tau(amp * np.sin(2e-3 * k + phase))
+            r.step(1e-3)
+            out.append(r.vector("q"))
+        return np.array(out)
+
+    a, b = Runner(path), Runner(path)
+    for r in (a, b):
+        r.initialize(tolerance=1e-6, friction_model="none", **{"gravity[3]": 0.0})
+    run(a, 0, 200, 0.01)
+    data = serialize(a)
+    first = run(a, 200, 200, 0.01)
+    run(b, 0, 200, 0.0)  # its own history: at rest, no input jumps
+    deserialize_and_set(b, data)
+    np.testing.assert_array_equal(run(b, 200, 200, 0.01), first)
+
+
 def refused(r: Runner, data: bytes, name: str = "") -> str:
     before = len(r.log)
     with pytest.raises(FMICallException):
@@ -113,15 +141,19 @@ def test_corrupted_truncated_and_foreign_states_are_refused_and_a_good_state_res
     cases["dir"] = resealed(data[:d] + struct.pack("<d", 0.5) + data[d + 8 :])
     a = HEADER + 8 + (7 * 2 + 12) * 8  # at_limit[1]
     cases["at_limit"] = resealed(data[:a] + struct.pack("<d", 2.0) + data[a + 8 :])
-    cases["limit events"] = resealed(data[:a + 16] + struct.pack("<d", -1.0) + data[a + 24 :])
+    cases["limit events"] = resealed(data[: a + 16] + struct.pack("<d", -1.0) + data[a + 24 :])
     cases["other FMU"] = foreign
     reasons = set()
     for name, bad in cases.items():
         msg = refused(r, bad, name)
         reasons.add(msg.split(":")[-1].strip())
         assert r.time == t0, name
-    assert {"the checksum does not match (corrupted)", "it is the state of another FMU (its GUID differs)",
-            "a stop's mode is out of range", "the limit event count is not a count"} <= reasons
+    assert {
+        "the checksum does not match (corrupted)",
+        "it is the state of another FMU (its GUID differs)",
+        "a stop's mode is out of range",
+        "the limit event count is not a count",
+    } <= reasons
     with pytest.raises(FMICallException):  # FMI: after an Error, no step until a state is restored
         r.fmu.doStep(r.time, 1e-3)
     deserialize_and_set(r, data)

@@ -346,9 +346,14 @@ int fmu_integrator_create(fmu_instance *fi)
     return 0;
 }
 
+/* A restart (a state saved or restored, parameters set) also forgets torque_response's span: a run and any
+ * run restored from the same state then continue from the same history, and agree bitwise. */
 int fmu_integrator_restart(fmu_instance *fi)
 {
-    if (fi->cv) fi->cv->restart = 1;
+    struct fmu_integrator *cv = fi->cv;
+    if (!cv) return 0;
+    cv->restart = 1;
+    cv->resp_valid = cv->resp_factored = cv->resp_points = cv->resp_quick = 0;
     return 0;
 }
 
