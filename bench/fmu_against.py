@@ -28,7 +28,17 @@ from fmpy import read_model_description
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from bench.fmu_sim import FLOOR_AMP, FRICTION, TOL, H, floor_sets, panda_scenarios, scenario_sets, unpack  # noqa: E402
+from bench.fmu_sim import (  # noqa: E402
+    FLOOR_AMP,
+    FRICTION,
+    TOL,
+    H,
+    best_in_rounds,
+    floor_sets,
+    panda_scenarios,
+    scenario_sets,
+    unpack,
+)
 from harness.fmu.build import build_fmu  # noqa: E402
 from harness.robots.presets import panda  # noqa: E402
 
@@ -99,13 +109,8 @@ class Driven:
         n = sum(1 for name in self.vr if name.startswith("tau["))
         self.tail = [str(n), *(str(self.vr[f"tau[{i + 1}]"]) for i in range(n))]
 
-    def time(self, stop: float, amp: tuple[float, ...], sets: list[str]) -> dict[str, float]:
-        cmd = [*self.head, str(stop), str(H), str(TOL), ",".join(map(str, amp)), *self.tail, *sets]
-        p = subprocess.run(cmd, capture_output=True, text=True)
-        if p.returncode:
-            sys.exit(f"fmu_against: fmu_driver failed (exit {p.returncode}): {p.stderr.strip()}")
-        out = p.stdout.split()
-        return dict(zip(out[::2], map(float, out[1::2]), strict=True))
+    def command(self, stop: float, amp: tuple[float, ...], sets: list[str]) -> list[str]:
+        return [*self.head, str(stop), str(H), str(TOL), ",".join(map(str, amp)), *self.tail, *sets]
 
 
 def main() -> int:
@@ -142,13 +147,11 @@ def main() -> int:
             f"{'motion':10s} {'revision':>14s} {'wall s':>9s} {'x real time':>12s} {'CVODE steps':>12s} {'all rhs':>8s}"
         )
         for name, amp, sc in motions:
-            best: dict[str, dict[str, float]] = {}
-            for _ in range(args.rounds):
-                for label, d in sides.items():
-                    sets = floor_sets(d.vr) if sc is None else scenario_sets(d.vr, sc)
-                    r = d.time(args.stop, amp, sets)
-                    if label not in best or r["wall"] < best[label]["wall"]:
-                        best[label] = r
+            cmds = {
+                label: d.command(args.stop, amp, floor_sets(d.vr) if sc is None else scenario_sets(d.vr, sc))
+                for label, d in sides.items()
+            }
+            best = best_in_rounds(cmds, args.rounds)
             for label, r in best.items():
                 print(f"{name:10s} {label:>14s} {r['wall']:9.4f} {args.stop / r['wall']:12.0f} {r['steps']:12.0f} "
                       f"{r['rhs'] + r.get('rhs_jac', 0):8.0f}")  # fmt: skip

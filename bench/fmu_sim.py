@@ -95,14 +95,17 @@ def unpack(fmu: Path, dest: Path) -> tuple[str, str]:
     return str(next((dest / "binaries" / "linux64").glob("*.so"))), (dest / "resources").as_uri()
 
 
-def best_in_rounds(cmds: dict[str, list[str]]) -> dict[str, dict[str, float]]:
-    """Each fmu_driver command's run with the least wall time (its 'name value' pairs), over REPEATS rounds
+def best_in_rounds(cmds: dict[str, list[str]], rounds: int = REPEATS) -> dict[str, dict[str, float]]:
+    """Each fmu_driver command's run with the least wall time (its 'name value' pairs), over `rounds` rounds
     that run every command once: a slow spell of this VM (seconds) lands on a round of each, not on every
     run of one."""
     best: dict[str, dict[str, float]] = {}
-    for _ in range(REPEATS):
+    for _ in range(rounds):
         for key, cmd in cmds.items():
-            out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.split()
+            p = subprocess.run(cmd, capture_output=True, text=True)
+            if p.returncode:
+                sys.exit(f"fmu_driver failed (exit {p.returncode}) for {key}: {p.stderr.strip()}")
+            out = p.stdout.split()
             run = dict(zip(out[::2], map(float, out[1::2]), strict=True))
             if key not in best or run["wall"] < best[key]["wall"]:
                 best[key] = run

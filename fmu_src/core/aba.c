@@ -41,6 +41,28 @@ static inline void inertia_apply(const double *A, const double *B, const double 
     v3_add(f, f, t);
 }
 
+/* A motion [w; v] of the parent, in body coordinates: [R^T w; R^T (v + w x P)]. */
+static inline void motion_from_parent(const double *R, const double *P, const double *w, const double *v, double *wi,
+                                      double *vi)
+{
+    double t[3];
+    v3_cross(t, w, P);
+    v3_add(t, t, v);
+    m3t_mul_v(vi, R, t);
+    m3t_mul_v(wi, R, w);
+}
+
+/* The parent's force += X^T [n; f] = [R n + P x R f; R f]. */
+static inline void force_to_parent(const double *R, const double *P, const double *nf, double *parent)
+{
+    double Rn[3], Rf[3];
+    m3_mul_v(Rn, R, nf);
+    m3_mul_v(Rf, R, nf + 3);
+    v3_cross_add(Rn, P, Rf);
+    v3_add(parent, parent, Rn);
+    v3_add(parent + 3, parent + 3, Rf);
+}
+
 /* out = R X R^T for R = Rx Rz(q) with Rx a signed permutation (b->is_perm): Y = Rz X Rz^T turns rows and
  * columns 0 and 1 by q (cs = cos, sin), then out_ij = sign_i sign_j Y[perm_i][perm_j]. */
 static inline void congruence_perm(double *out, const manip_body *b, const double *cs, const double *X)
@@ -128,11 +150,8 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         body_local_cs(b, q[i], R, P, s + O_CS);
         s[O_Q] = q[i];
         s[O_LK] = locked && locked[i];
-        double t[3], wi[3], vv[3];
-        v3_cross(t, w, P);
-        v3_add(t, t, v);
-        m3t_mul_v(vv, R, t);
-        m3t_mul_v(wi, R, w);
+        double wi[3], vv[3];
+        motion_from_parent(R, P, w, v, wi, vv);
         const double qdi = qd[i];
         if (b->type == MANIP_REVOLUTE) {
             wi[2] += qdi;
@@ -205,12 +224,7 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         double *sp = ws + SLOT * (i - 1);
         const double *R = s + O_R, *P = s + O_P;
         inertia_to_parent(b, s + O_CS, R, P, A, B, C, sp + O_A, sp + O_B, sp + O_C);
-        double Rn[3], Rf[3];
-        m3_mul_v(Rn, R, pa);
-        m3_mul_v(Rf, R, pa + 3);
-        v3_cross_add(Rn, P, Rf);
-        v3_add(sp + O_PA, sp + O_PA, Rn);
-        v3_add(sp + O_PA + 3, sp + O_PA + 3, Rf);
+        force_to_parent(R, P, pa, sp + O_PA);
     }
 
     /* pass 3 */
@@ -219,11 +233,8 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
     for (int i = 0; i < n; ++i) {
         const manip_body *b = &m->body[i];
         const double *s = ws + SLOT * i, *R = s + O_R, *P = s + O_P, *U = s + O_U, *c6 = s + O_C6;
-        double t[3], ai[3], ali[3];
-        v3_cross(t, al, P);
-        v3_add(t, t, a);
-        m3t_mul_v(ai, R, t);
-        m3t_mul_v(ali, R, al);
+        double ai[3], ali[3];
+        motion_from_parent(R, P, al, a, ali, ai);
         v3_add(ali, ali, c6);
         v3_add(ai, ai, c6 + 3);
         const double Uw = v3_dot(U, ali), Uv = v3_dot(U + 3, ai); /* U^T a */
@@ -238,11 +249,13 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         v3_copy(al, ali);
         v3_copy(a, ai);
     }
-    ABA_FACTORED(m) = 1.0;
     for (int i = 0; i < n; ++i)
-        if (!isfinite(qdd[i]))
-            return ABA_FACTORED(m) = 0.0, manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
+        if (!isfinite(qdd[i])) {
+            ABA_FACTORED(m) = 0.0;
+            return manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
                               "singular there, or the state and inputs overflow the recursion", i + 1);
+        }
+    ABA_FACTORED(m) = 1.0;
     return MANIP_OK;
 }
 
@@ -289,23 +302,14 @@ int manip_aba_response(manip_model *m, const double *dtau, double *dqdd, double 
         double pa[6];
         const double uD = s[O_LK] != 0.0 ? 0.0 : s[O_UR] / s[O_D];
         for (int r = 0; r < 6; ++r) pa[r] = pr[r] + U[r] * uD;
-        double *pp = ws + SLOT * (i - 1) + O_PR, Rn[3], Rf[3];
-        const double *R = s + O_R, *P = s + O_P;
-        m3_mul_v(Rn, R, pa);
-        m3_mul_v(Rf, R, pa + 3);
-        v3_cross_add(Rn, P, Rf);
-        v3_add(pp, pp, Rn);
-        v3_add(pp + 3, pp + 3, Rf);
+        force_to_parent(s + O_R, s + O_P, pa, ws + SLOT * (i - 1) + O_PR);
     }
     double al[3] = {0, 0, 0}, a[3] = {0, 0, 0};
     for (int i = 0; i < n; ++i) {
         const manip_body *b = &m->body[i];
-        const double *s = ws + SLOT * i, *R = s + O_R, *P = s + O_P, *U = s + O_U;
-        double t[3], ai[3], ali[3];
-        v3_cross(t, al, P);
-        v3_add(t, t, a);
-        m3t_mul_v(ai, R, t);
-        m3t_mul_v(ali, R, al);
+        const double *s = ws + SLOT * i, *U = s + O_U;
+        double ai[3], ali[3];
+        motion_from_parent(s + O_R, s + O_P, al, a, ali, ai);
         const double Ua = v3_dot(U, ali) + v3_dot(U + 3, ai);
         double d = 0.0;
         if (s[O_LK] != 0.0) {

@@ -27,11 +27,7 @@ int manip_mass_matrix(manip_model *m, const double *q, double *M)
         body_local(b, q[i], R, P);
         *mass = b->mass;
         v3_copy(h, b->mcom);
-        /* I_O = I_C + m (|c|^2 1 - c c^T) */
-        const double *c = b->com, cc = v3_dot(c, c);
-        for (int r = 0; r < 3; ++r)
-            for (int k = 0; k < 3; ++k)
-                I[3 * r + k] = b->Ic[3 * r + k] + b->mass * ((r == k ? cc : 0.0) - c[r] * c[k]);
+        memcpy(I, b->IO, 9 * sizeof(double)); /* I_O = I_C + m (|c|^2 1 - c c^T), manip_finalize's */
     }
     for (int i = n - 1; i > 0; --i) {
         const double *R = ws + SLOT * i, *P = R + 9, *h = R + 13, *I = R + 16;
