@@ -19,7 +19,8 @@ Each scenario runs four ways in the same command:
      functions, smooth tanh friction in place of stick-slip, one solve_ivp call);
   5. the strongest peer: Pinocchio's ABA in C++ (bench/pin_cvode.cpp) integrated by the same CVODE (the
      system's SUNDIALS: BDF, dense, its own difference-quotient Jacobian) at the same tolerances, the
-     torques held over each step, smooth friction (needs a C++ compiler and libeigen3-dev).
+     torques held over each step, smooth friction (needs a C++ compiler and libeigen3-dev); and the same
+     with CVODE's Adams method, the FMU's default.
 The arm has no joint stops in these runs (the reference has none). Then the open-loop motion with the
 Panda's stops on (its published ranges, plastic stops; docs/joint-limits.md), from C, beside the same run
 with them off: the arm falls onto its stops and rests on them instead of flailing. Then the floor: the same
@@ -158,8 +159,9 @@ def reference_run(sc: Scenario, stop: float) -> tuple[float, int]:
     return time.perf_counter() - t0, int(sol.nfev)
 
 
-def pin_cvode_run(sc: Scenario, stop: float) -> dict[str, float] | None:
-    """Pinocchio's ABA in C++ under CVODE on the same motion (bench/pin_cvode.cpp), best of REPEATS."""
+def pin_cvode_run(sc: Scenario, stop: float, method: str = "bdf") -> dict[str, float] | None:
+    """Pinocchio's ABA in C++ under CVODE (method bdf or adams) on the same motion (bench/pin_cvode.cpp), best
+    of REPEATS."""
     from bench.kernels import dump_model, pin_binary
 
     exe = pin_binary("pin_cvode", ("-lsundials_cvode", "-lsundials_nvecserial"))
@@ -173,7 +175,7 @@ def pin_cvode_run(sc: Scenario, stop: float) -> dict[str, float] | None:
     text += f"{fr.viscous!r} {fr.coulomb!r} {fr.static!r} {fr.stribeck_velocity!r} {fr.smooth_velocity!r}\n"
     runs = []
     for _ in range(REPEATS):
-        out = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True).stdout.split()
+        out = subprocess.run([str(exe), method], input=text, capture_output=True, text=True, check=True).stdout.split()
         runs.append(dict(zip(out[::2], map(float, out[1::2]), strict=True)))
     return min(runs, key=lambda d: d["wall"])
 
@@ -216,7 +218,7 @@ def main() -> int:
         fmpy_wall, events = fmpy_run(r, sc, steps)
         fmpy_d_wall, _ = fmpy_run(r, sc, steps, derivatives=True)
         ref_wall, nfev = reference_run(sc, stop)
-        peer = pin_cvode_run(sc, stop)
+        peer, peer_adams = pin_cvode_run(sc, stop), pin_cvode_run(sc, stop, "adams")
         print(f"{sc.name + ': FMU from C (dlopen + FMI 2)':48s} {c['wall']:9.4f} {rtf(c['wall']):12.0f}")
         print(f"{sc.name + ': FMU from C, input derivatives':48s} {cd['wall']:9.4f} {rtf(cd['wall']):12.0f}")
         print(f"{sc.name + ': FMU through FMPy':48s} {fmpy_wall:9.4f} {rtf(fmpy_wall):12.0f}")
@@ -226,6 +228,11 @@ def main() -> int:
             print(f"{sc.name + ': Pinocchio ABA (C++) + CVODE':48s} {peer['wall']:9.4f} {rtf(peer['wall']):12.0f}   "
                   f"(steps {peer['steps']:.0f}, rhs {peer['rhs']:.0f}, rhs_jac {peer['rhs_jac']:.0f})")  # fmt: skip
             print(f"{'':4s}FMU from C vs Pinocchio C++ + CVODE: {peer['wall'] / c['wall']:.2f}x faster")
+        if peer_adams is not None:
+            print(f"{sc.name + ': Pinocchio ABA (C++) + CVODE Adams':48s} {peer_adams['wall']:9.4f} "
+                  f"{rtf(peer_adams['wall']):12.0f}   (steps {peer_adams['steps']:.0f}, rhs {peer_adams['rhs']:.0f}, "
+                  f"rhs_jac {peer_adams['rhs_jac']:.0f})")  # fmt: skip
+            print(f"{'':4s}FMU from C vs Pinocchio C++ + CVODE Adams: {peer_adams['wall'] / c['wall']:.2f}x faster")
         print(
             f"{'':4s}FMU from C vs reference: {ref_wall / c['wall']:.1f}x faster (with input derivatives "
             f"{ref_wall / cd['wall']:.1f}x); FMPy over C: "

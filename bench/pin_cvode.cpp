@@ -1,6 +1,6 @@
 // pin_cvode.cpp: the strongest peer of the FMU on bench/fmu_sim.py's motions: Pinocchio's ABA in C++
-// (header-only, -O3) integrated by the same CVODE (the system's SUNDIALS: BDF, dense direct Newton, its own
-// difference-quotient Jacobian) at the same tolerances, with the torques held over each communication step
+// (header-only, -O3) integrated by the same CVODE (the system's SUNDIALS: BDF, or Adams with the argument
+// "adams", dense direct Newton, its own difference-quotient Jacobian) at the same tolerances, with the torques held over each communication step
 // as an importer holds them (CVodeSetStopTime at every step, no re-initialization). Friction is the smooth
 // law of the same parameters (tanh in place of the stick-slip modes: Pinocchio has no stick-slip).
 //
@@ -52,7 +52,8 @@ static int rhs(sunrealtype, N_Vector y, N_Vector ydot, void *user) {
   return 0;
 }
 
-int main() {
+int main(int argc, char **argv) {
+  const bool adams = argc > 1 && std::string(argv[1]) == "adams";
   int n, iters, nstates;
   std::cin >> n >> iters >> nstates;
   Problem p;
@@ -106,7 +107,7 @@ int main() {
   N_Vector y = N_VNew_Serial(2 * n, ctx);
   double *x = N_VGetArrayPointer(y);
   for (int i = 0; i < n; ++i) { x[i] = q0[i]; x[n + i] = 0.0; }
-  void *mem = CVodeCreate(CV_BDF, ctx);
+  void *mem = CVodeCreate(adams ? CV_ADAMS : CV_BDF, ctx);
   SUNMatrix A = SUNDenseMatrix(2 * n, 2 * n, ctx);
   SUNLinearSolver LS = SUNLinSol_Dense(y, A, ctx);
   if (!mem || !A || !LS || CVodeInit(mem, rhs, 0.0, y) || CVodeSetUserData(mem, &p) ||

@@ -110,9 +110,9 @@ def test_the_integer_twin_chooses_the_friction_model_under_libcosim(arm_fmus, co
 
 def test_the_integer_twin_chooses_the_integrator_under_libcosim(arm_fmus):
     names = ["q[1]", "q[2]"]
-    got = libcosim_run(arm_fmus["rr"], torques(2), {"integrator_code": 1}, names)
-    np.testing.assert_array_equal(got, fmpy_run(arm_fmus["rr"], {**torques(2), "integrator": "adams"}, names))
-    assert not np.array_equal(got, fmpy_run(arm_fmus["rr"], torques(2), names))  # BDF differs in the last bits
+    got = libcosim_run(arm_fmus["rr"], torques(2), {"integrator_code": 0}, names)
+    np.testing.assert_array_equal(got, fmpy_run(arm_fmus["rr"], {**torques(2), "integrator": "bdf"}, names))
+    assert not np.array_equal(got, fmpy_run(arm_fmus["rr"], torques(2), names))  # Adams differs in the last bits
 
 
 def test_an_integer_twin_out_of_range_is_refused(arm_fmus):

@@ -287,11 +287,12 @@ def test_a_step_that_fails_after_friction_events_is_undone(fmus):
 
 
 def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restart(fmus):
-    """The hanging Panda under 20 and 10 N m square waves on joints 2 and 4 at tolerance 1e-12: at
+    """The hanging Panda under 20 and 10 N m square waves on joints 2 and 4 at tolerance 1e-12, with BDF: at
     two of the switches CVODE's error test fails down to the smallest step (CV_ERR_FAILURE; the
     correction of its history for the jump is first order, and what is left is too much at 1e-12).
     Restarted at the step's start, the step goes through. The run converges with the tolerance:
-    q at 1e-12 is closer to q at 1e-11 (9.5e-10) than q at 1e-11 is to q at 1e-10 (8.5e-9)."""
+    q at 1e-12 is closer to q at 1e-11 (1.8e-9) than q at 1e-11 is to q at 1e-10 (6.6e-9). (Under the
+    default, Adams, this run needs no retry.)"""
     from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
@@ -299,7 +300,7 @@ def test_a_step_cvode_cannot_start_after_an_input_jump_is_retried_after_a_restar
     q, retries = {}, {}
     for tol in (1e-10, 1e-11, 1e-12):
         r = Runner(path)
-        r.initialize(tolerance=tol, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
+        r.initialize(tolerance=tol, integrator="bdf", **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
         rows = []
         for k in range(1500):
             tau = np.zeros(7)

@@ -576,7 +576,10 @@ def test_the_falling_panda_stays_in_its_ranges_without_spurious_events(tmp_path)
     """The open-loop Panda with stick-slip friction falls onto its stops under sine torques (the benchmark's
     motion, 3 s). Every CVODE restart has its event: before the stop indicators were offset by a hair and
     joints pushed back onto their stops came to rest, joints set moving off a bound fired a root at every
-    step (8,265 restarts for 103 events). And q stays in the published ranges at every communication point."""
+    step (8,265 restarts for 103 events). And q stays in the published ranges at every communication point,
+    to the offset of a joint that left its stop from rest: until it is off by 10 absolute tolerances its
+    indicator is offset by that much, so it may come back that far beyond the stop (8.0e-6 at tolerance 1e-6
+    on joint 6, under Adams) before its impact sets it on the stop (docs/joint-limits.md)."""
     from harness.robots.presets import panda
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05, smooth_velocity=1e-3)
@@ -588,5 +591,9 @@ def test_the_falling_panda_stays_in_its_ranges_without_spurious_events(tmp_path)
     assert s["limit_events"] > 20 and s["events"] > 20
     assert s["reinits"] <= 2 * (s["events"] + s["limit_events"]) + 20, s
     lower, upper = np.array([j.lower for j in robot.joints]), np.array([j.upper for j in robot.joints])
-    assert np.all(out["q"] >= lower - 1e-9) and np.all(out["q"] <= upper + 1e-9)
+    q = out["q"]
+    beyond = np.maximum(q - upper, lower - q)
+    assert beyond.max() <= 10 * 1e-6  # start_distance: 10 absolute tolerances (FMU_ATOL_SCALE 1)
+    for k, i in zip(*np.nonzero(beyond > 1e-9), strict=True):  # and the impact sets it on the stop at once
+        assert k + 1 < len(q) and q[k + 1, i] in (lower[i], upper[i]), (k, i, beyond[k, i])
     r.close()

@@ -195,6 +195,9 @@ fmu_instance *fmu_instantiate(const char *name, const char *token, const char *r
     strcpy(fi->name, name ? name : "");
     fi->tolerance = FMU_DEFAULT_TOLERANCE;
     fi->friction_model = fi->friction_model_enum = FMU_FRICTION_STICK_SLIP;
+    /* Adams-Moulton by default: the arm is not stiff between events, and at the same tolerance Adams
+     * takes 0.86x BDF's steps on the open-loop Panda, as accurately (docs/fmu.md); bdf for stiff setups. */
+    fi->integrator_kind = fi->integrator_enum = FMU_INTEGRATOR_ADAMS;
     fi->friction_model_code = fi->integrator_code = -1;
     fi->quat_tool[0] = 1.0;
 
