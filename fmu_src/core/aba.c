@@ -28,19 +28,6 @@ enum { O_R = 0, O_P = 9, O_A = 12, O_B = 21, O_C = 30, O_PA = 39, O_C6 = 45, O_U
        O_Q = 65, O_LK = 66, O_PR = 67, O_UR = 73, O_CS = 74, SLOT = 76 };
 #define ABA_FACTORED(m) (work_A(m)[SLOT * (m)->n])
 
-/* [n; f] = I [w; v] with blocks A, B, C */
-static inline void inertia_apply(const double *A, const double *B, const double *C, const double *w,
-                                 const double *v, double *nn, double *f)
-{
-    double t[3];
-    m3_mul_v(nn, A, w);
-    m3_mul_v(t, B, v);
-    v3_add(nn, nn, t);
-    m3t_mul_v(f, B, w);
-    m3_mul_v(t, C, v);
-    v3_add(f, f, t);
-}
-
 /* A motion [w; v] of the parent, in body coordinates: [R^T w; R^T (v + w x P)]. */
 static inline void motion_from_parent(const double *R, const double *P, const double *w, const double *v, double *wi,
                                       double *vi)
@@ -84,20 +71,52 @@ static inline void congruence_perm(double *out, const manip_body *b, const doubl
             out[3 * i + j] = b->perm_sign[i] * b->perm_sign[j] * Y[3 * b->perm[i] + b->perm[j]];
 }
 
-/* Parent += X^T I X for rotation R (parent <- child; R = Rx Rz(q), cs its turn) and offset P. */
+/* The same for a symmetric X, kept exactly symmetric: Y's upper triangle, mirrored. */
+static inline void congruence_perm_sym(double *out, const manip_body *b, const double *cs, const double *X)
+{
+    const double c = cs[0], s = cs[1];
+    /* rows 0 and 1 of T = Rz X */
+    const double t00 = c * X[0] - s * X[3], t01 = c * X[1] - s * X[4], t02 = c * X[2] - s * X[5];
+    const double t11 = s * X[1] + c * X[4], t12 = s * X[2] + c * X[5];
+    const double t10 = s * X[0] + c * X[3];
+    double Y[9];
+    Y[0] = c * t00 - s * t01;
+    Y[1] = Y[3] = s * t00 + c * t01;
+    Y[2] = Y[6] = t02;
+    Y[4] = s * t10 + c * t11;
+    Y[5] = Y[7] = t12;
+    Y[8] = X[8];
+    for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j)
+            out[3 * i + j] = out[3 * j + i] = b->perm_sign[i] * b->perm_sign[j] * Y[3 * b->perm[i] + b->perm[j]];
+}
+
+/* out = R X R^T for a symmetric X, kept exactly symmetric. */
+static inline void congruence_sym(double *out, const double *R, const double *X)
+{
+    double t[9];
+    m3_mul(t, R, X);
+    for (int i = 0; i < 3; ++i)
+        for (int j = i; j < 3; ++j)
+            out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
+}
+
+/* Parent += X^T I X for rotation R (parent <- child; R = Rx Rz(q), cs its turn) and offset P:
+ *   A_p += A1 - B1 [P]x + [P]x B1^T - [P]x C1 [P]x,  B_p += B1 + [P]x C1,  C_p += C1
+ * with A1, B1, C1 the blocks turned by R (A and C symmetric: their upper triangles, mirrored). */
 static void inertia_to_parent(const manip_body *b, const double *cs, const double *R, const double *P,
                               const double *A, const double *B, const double *C, double *Ap, double *Bp, double *Cp)
 {
     double A1[9], B1[9], C1[9], PC[9], T[9];
     if (b->is_perm) {
-        congruence_perm(A1, b, cs, A);
+        congruence_perm_sym(A1, b, cs, A);
         congruence_perm(B1, b, cs, B);
-        congruence_perm(C1, b, cs, C);
+        congruence_perm_sym(C1, b, cs, C);
     }
     else {
-        m3_congruence(A1, R, A);
+        congruence_sym(A1, R, A);
         m3_congruence(B1, R, B);
-        m3_congruence(C1, R, C);
+        congruence_sym(C1, R, C);
     }
     /* PC = [P]x C1 */
     for (int k = 0; k < 3; ++k) {
@@ -106,24 +125,23 @@ static void inertia_to_parent(const manip_body *b, const double *cs, const doubl
         PC[3 + k] = P[2] * c0 - P[0] * c2;
         PC[6 + k] = P[0] * c1 - P[1] * c0;
     }
-    /* T = B1 [P]x  (row r of B1 crossed: (B1 [P]x)_{rk} = (b_r x ... ) ) */
+    /* T = B1 [P]x, [P]x = [[0,-P2,P1],[P2,0,-P0],[-P1,P0,0]]; [P]x B1^T = -T^T */
     for (int r = 0; r < 3; ++r) {
         const double b0 = B1[3 * r], b1 = B1[3 * r + 1], b2 = B1[3 * r + 2];
-        /* [P]x = [[0,-P2,P1],[P2,0,-P0],[-P1,P0,0]] */
         T[3 * r] = b1 * P[2] - b2 * P[1];
         T[3 * r + 1] = -b0 * P[2] + b2 * P[0];
         T[3 * r + 2] = b0 * P[1] - b1 * P[0];
     }
-    /* A_p = A1 - B1[P]x + [P]x B1^T - [P]x C1 [P]x ;  [P]x B1^T = -(B1 [P]x)^T */
     for (int r = 0; r < 3; ++r) {
+        const double *pc = PC + 3 * r;
+        /* ([P]x C1 [P]x)_{rk} = (PC [P]x)_{rk}, symmetric */
+        const double pcp[3] = {pc[1] * P[2] - pc[2] * P[1], -pc[0] * P[2] + pc[2] * P[0], pc[0] * P[1] - pc[1] * P[0]};
+        for (int k = r; k < 3; ++k) {
+            const double a = A1[3 * r + k] - T[3 * r + k] - T[3 * k + r] - pcp[k];
+            Ap[3 * r + k] += a;
+            if (k != r) Ap[3 * k + r] += a;
+        }
         for (int k = 0; k < 3; ++k) {
-            /* ([P]x C1 [P]x)_{rk} = (PC [P]x)_{rk} */
-            const double *pc = PC + 3 * r;
-            double pcp;
-            if (k == 0) pcp = pc[1] * P[2] - pc[2] * P[1];
-            else if (k == 1) pcp = -pc[0] * P[2] + pc[2] * P[0];
-            else pcp = pc[0] * P[1] - pc[1] * P[0];
-            Ap[3 * r + k] += A1[3 * r + k] - T[3 * r + k] - T[3 * k + r] - pcp;
             Bp[3 * r + k] += B1[3 * r + k] + PC[3 * r + k];
             Cp[3 * r + k] += C1[3 * r + k];
         }
@@ -133,9 +151,9 @@ static void inertia_to_parent(const manip_body *b, const double *cs, const doubl
 static int aba_kernel(manip_model *m, const double *q, const double *qd, const double *tau, const int *locked,
                       double *qdd, double *hold)
 {
-    int rc = manip_check_ready(m, q, m->n, "q");
-    if (!rc) rc = manip_check_ready(m, qd, m->n, "qd");
-    if (!rc) rc = manip_check_ready(m, tau, m->n, "tau");
+    /* q, qd and tau are checked where the result is not finite: each reaches its own joint's q'' or
+     * holding torque, so a NaN or infinity in one does (the usual case pays for no pass over them). */
+    int rc = manip_check_ready(m, NULL, 0, NULL);
     if (rc) return rc;
     const int n = m->n;
     double *ws = work_A(m);
@@ -175,9 +193,12 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         B[0] = 0; B[1] = -h[2]; B[2] = h[1];
         B[3] = h[2]; B[4] = 0; B[5] = -h[0];
         B[6] = -h[1]; B[7] = h[0]; B[8] = 0;
-        /* pA = v x* (I v) = [w x n + v x f; w x f] */
+        /* pA = v x* (I v) = [w x n + v x f; w x f], I v = [I_O w + h x v; m v - h x w] */
         double nn[3], f[3];
-        inertia_apply(A, B, C, w, v, nn, f);
+        m3_mul_v(nn, A, w);
+        v3_cross_add(nn, h, v);
+        v3_cross(f, w, h);
+        for (int r = 0; r < 3; ++r) f[r] += b->mass * v[r];
         v3_cross(pA, w, nn);
         v3_cross_add(pA, v, f);
         v3_cross(pA + 3, w, f);
@@ -203,18 +224,27 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         s[O_u] = tau[i] - pA[k];
         if (i == 0) break;
         const double invD = lock ? 0.0 : 1.0 / D, uD = s[O_u] * invD;
-        /* I^a = I^A - U U^T / D  (locked: I^a = I^A) */
-        if (!lock)
-            for (int r = 0; r < 3; ++r)
-                for (int c = 0; c < 3; ++c) {
-                    A[3 * r + c] -= U[r] * U[c] * invD;
-                    B[3 * r + c] -= U[r] * U[3 + c] * invD;
-                    C[3 * r + c] -= U[3 + r] * U[3 + c] * invD;
+        /* I^a = I^A - U (U / D)^T  (locked: I^a = I^A); A and C stay symmetric */
+        if (!lock) {
+            double Ud[6];
+            for (int r = 0; r < 6; ++r) Ud[r] = U[r] * invD;
+            for (int r = 0; r < 3; ++r) {
+                for (int c = r; c < 3; ++c) {
+                    A[3 * r + c] -= U[r] * Ud[c];
+                    C[3 * r + c] -= U[3 + r] * Ud[3 + c];
+                    A[3 * c + r] = A[3 * r + c];
+                    C[3 * c + r] = C[3 * r + c];
                 }
-        /* p^a = p^A + I^a c + U u / D */
+                for (int c = 0; c < 3; ++c) B[3 * r + c] -= U[r] * Ud[3 + c];
+            }
+        }
+        /* p^a = p^A + I^a c + U u / D, c's z components 0 (pass 1) */
         double nn[3], f[3];
         const double *c6 = s + O_C6;
-        inertia_apply(A, B, C, c6, c6 + 3, nn, f);
+        for (int r = 0; r < 3; ++r) {
+            nn[r] = A[3 * r] * c6[0] + A[3 * r + 1] * c6[1] + (B[3 * r] * c6[3] + B[3 * r + 1] * c6[4]);
+            f[r] = B[r] * c6[0] + B[3 + r] * c6[1] + (C[3 * r] * c6[3] + C[3 * r + 1] * c6[4]);
+        }
         double pa[6];
         for (int r = 0; r < 3; ++r) {
             pa[r] = pA[r] + nn[r] + U[r] * uD;
@@ -250,10 +280,15 @@ static int aba_kernel(manip_model *m, const double *q, const double *qd, const d
         v3_copy(a, ai);
     }
     for (int i = 0; i < n; ++i)
-        if (!isfinite(qdd[i])) {
+        if (!isfinite(qdd[i]) || (locked && locked[i] && !isfinite(hold[i]))) {
             ABA_FACTORED(m) = 0.0;
-            return manip_fail(m, MANIP_ESINGULAR, "q'' of joint %d is not finite: the articulated inertia is "
-                              "singular there, or the state and inputs overflow the recursion", i + 1);
+            rc = manip_check_ready(m, q, n, "q");
+            if (!rc) rc = manip_check_ready(m, qd, n, "qd");
+            if (!rc) rc = manip_check_ready(m, tau, n, "tau");
+            if (rc) return rc;
+            return manip_fail(m, MANIP_ESINGULAR, "%s of joint %d is not finite: the articulated inertia is "
+                              "singular there, or the state and inputs overflow the recursion",
+                              isfinite(qdd[i]) ? "the holding torque" : "q''", i + 1);
         }
     ABA_FACTORED(m) = 1.0;
     return MANIP_OK;

@@ -262,11 +262,43 @@ static void test_errors(void)
     manip_free(m);
 }
 
+/* ABA checks q, qd and tau only where its result is not finite: every NaN or infinity still gets its precise
+ * refusal, a locked joint's torque too (it reaches only that joint's holding torque), and nothing is left
+ * factored. A finite state whose recursion overflows is refused as such. */
+static void test_aba_nonfinite_inputs(void)
+{
+    manip_model *m = rr_arm(0.7, 0.4, 2.0, 1.3, 9.81);
+    check_true("rr model builds", m != NULL);
+    if (!m) return;
+    const char *names[3] = {"q", "qd", "tau"};
+    const double bad[3] = {NAN, INFINITY, -INFINITY};
+    const int locked[2] = {1, 0};
+    for (int which = 0; which < 3; ++which)
+        for (int b = 0; b < 3; ++b)
+            for (int joint = 0; joint < 2; ++joint)
+                for (int lock = 0; lock < 2; ++lock) {
+                    double x[3][2] = {{0.3, -1.1}, {0.5, -2.0}, {1.0, 2.0}}, qdd[2], hold[2], d[2], dt[2] = {1, 1};
+                    x[which][joint] = bad[b];
+                    char want[16];
+                    snprintf(want, sizeof want, "%s[%d]", names[which], joint + 1);
+                    const int rc = lock ? manip_aba_locked(m, x[0], x[1], x[2], locked, qdd, hold)
+                                        : manip_aba(m, x[0], x[1], x[2], qdd);
+                    check_true(want, rc == MANIP_EINVAL && strstr(manip_error(m), want) &&
+                                     strstr(manip_error(m), "is not finite") &&
+                                     manip_aba_response(m, dt, d, NULL, NULL, NULL) == MANIP_ESTATE);
+                }
+    double q[2] = {0.3, -1.1}, qd[2] = {1e200, 1e200}, tau[2] = {0, 0}, qdd[2];
+    check_true("overflow refused as singular or overflowing", manip_aba(m, q, qd, tau, qdd) == MANIP_ESINGULAR &&
+               strstr(manip_error(m), "overflow"));
+    manip_free(m);
+}
+
 int main(void)
 {
     srand(12345);
     test_rr();
     test_aba_response();
+    test_aba_nonfinite_inputs();
     test_signed_permutations();
     test_errors();
     printf("%d passed, %d failed\n", checks - failures, failures);
