@@ -370,3 +370,38 @@ def test_a_fast_arm_takes_the_held_inputs_response_from_its_last_aba_call(fmus):
     s = stats[1e-6]
     assert s["steps"] < 1.25 * 2000
     assert s["aba_responses"] > 0.9 * s["input_jumps"] > 0.9 * 1990
+
+
+def test_the_default_integrator_is_adams_as_accurate_as_bdf_in_fewer_steps(fmus):
+    """The Co-Simulation integrates with CVODE's Adams-Moulton method unless `integrator` is bdf
+    (docs/fmu.md): between its events the arm is not stiff, and Adams (orders up to 12) takes fewer steps
+    than BDF (up to 5) at the same tolerance, as accurately. The hanging Panda of the test above for 3 s,
+    against runs at tolerance 1e-11 (Adams and BDF agree there to 5.9e-8): at 1e-6 the run without the
+    parameter equals the Adams run bitwise, and Adams's error is within BDF's (2.6e-5 and 3.6e-5). The
+    open-loop Panda's first second (3 N m sinusoids under gravity): 1,549 steps against BDF's 1,727."""
+    from harness.robots.robot import Friction
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_stick_slip_free")
+    hanging = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}}
+    amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
+
+    def run(stop: float, tol: float, params: dict, amp: np.ndarray, **integrator: str) -> tuple[np.ndarray, int]:
+        _, out, r = simulate(path, stop, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=tol,
+                             **params, **integrator)  # fmt: skip
+        steps = r.statistics()["steps"]
+        r.close()
+        return out["q"], steps
+
+    ref_adams, ref_bdf = (run(3.0, 1e-11, hanging, amp, integrator=k)[0] for k in ("adams", "bdf"))
+    assert np.abs(ref_adams - ref_bdf).max() < 1e-6
+    default, _ = run(3.0, 1e-6, hanging, amp)
+    adams, _ = run(3.0, 1e-6, hanging, amp, integrator="adams")
+    bdf, _ = run(3.0, 1e-6, hanging, amp, integrator="bdf")
+    np.testing.assert_array_equal(default, adams)
+    err_adams, err_bdf = np.abs(adams - ref_bdf).max(), np.abs(bdf - ref_bdf).max()
+    assert err_adams <= err_bdf and err_adams < 5e-5, (err_adams, err_bdf)
+    q0 = dict(zip((f"q0[{i + 1}]" for i in range(7)), panda().q0, strict=True))
+    falling = {"gravity[3]": -9.81, **q0}
+    steps = {k: run(1.0, 1e-6, falling, np.full(7, 3.0), integrator=k)[1] for k in ("adams", "bdf")}
+    assert steps["adams"] < 0.95 * steps["bdf"], steps
