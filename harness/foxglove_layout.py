@@ -1,11 +1,12 @@
 """The Foxglove layout shipped in docs/foxglove-layout.json, made with foxglove-sdk's own layout
 types (foxglove.layouts): the 3D panel (the robot's URDF from /robot_description, placed by /tf),
-plots of q, q̇ and the friction torque τ_f per joint, the friction events, and the input torques.
+plots of q, q̇, the friction torque τ_f and the stops' reactions τ_limit per joint, the friction events, and
+the input torques.
 
     python -m harness.foxglove_layout [JOINTS] > docs/foxglove-layout.json
 
 Series for joints a log does not have stay empty, so one layout (7 joints: the Panda) serves
-every robot up to seven joints.
+every robot up to seven joints; so does the τ_limit plot for an arm without stops (no /joint_limits).
 """
 
 from __future__ import annotations
@@ -28,12 +29,14 @@ def _plot(title: str, series: list[tuple[str, str]]) -> fl.PlotPanel:
 def layout(joints: int = JOINTS) -> fl.Layout:
     js = lambda field: [(f"/joint_states.joints[{i}].{field}", f"joint {i + 1}") for i in range(joints)]  # noqa: E731
     friction = [(f"/joint_friction.tau_friction[{i}]", f"joint {i + 1}") for i in range(joints)]
+    stops = [(f"/joint_limits.tau_limit[{i}]", f"joint {i + 1}") for i in range(joints)]
     plots = fl.SplitContainer(
         direction="column",
         items=[
             fl.SplitItem(content=_plot("q [rad | m]", js("position"))),
             fl.SplitItem(content=_plot("q̇ [rad/s | m/s]", js("velocity"))),
             fl.SplitItem(content=_plot("friction τ_f [N·m | N]", friction)),
+            fl.SplitItem(content=_plot("stop reaction τ_limit [N·m | N]", stops)),
             fl.SplitItem(content=_plot("applied τ [N·m | N]", js("effort"))),
         ],
     )

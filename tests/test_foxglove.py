@@ -113,7 +113,7 @@ def test_the_shipped_layout_is_the_generated_one_and_plots_fields_a_log_has(tmp_
     simulate("panda", 0.1, 1e-3, "sine:1", out, quiet=True)
     run = load(out)
     paths = [s["value"] for p in panels if p["panelType"] == "Plot" for s in p["config"]["paths"]]
-    assert len(paths) == 4 * 7
+    assert len(paths) == 5 * 7
     columns = {"position": "q", "velocity": "qd", "effort": "tau"}
     for path in paths:
         m = re.fullmatch(r"(/[a-z_]+)\.(?:joints\[(\d)\]\.([a-z]+)|([a-z_]+)\[(\d)\])", path)
