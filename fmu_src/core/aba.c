@@ -98,7 +98,8 @@ static inline void congruence_sym(double *out, const double *R, const double *X)
     m3_mul(t, R, X);
     for (int i = 0; i < 3; ++i)
         for (int j = i; j < 3; ++j)
-            out[3 * i + j] = out[3 * j + i] = t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
+            out[3 * i + j] = out[3 * j + i] =
+                t[3 * i] * R[3 * j] + t[3 * i + 1] * R[3 * j + 1] + t[3 * i + 2] * R[3 * j + 2];
 }
 
 /* Parent += X^T I X for rotation R (parent <- child; R = Rx Rz(q), cs its turn) and offset P:
