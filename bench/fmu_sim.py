@@ -218,21 +218,18 @@ def main() -> int:
         fmpy_wall, events = fmpy_run(r, sc, steps)
         fmpy_d_wall, _ = fmpy_run(r, sc, steps, derivatives=True)
         ref_wall, nfev = reference_run(sc, stop)
-        peer, peer_adams = pin_cvode_run(sc, stop), pin_cvode_run(sc, stop, "adams")
         print(f"{sc.name + ': FMU from C (dlopen + FMI 2)':48s} {c['wall']:9.4f} {rtf(c['wall']):12.0f}")
         print(f"{sc.name + ': FMU from C, input derivatives':48s} {cd['wall']:9.4f} {rtf(cd['wall']):12.0f}")
         print(f"{sc.name + ': FMU through FMPy':48s} {fmpy_wall:9.4f} {rtf(fmpy_wall):12.0f}")
         print(f"{sc.name + ': FMU through FMPy, input derivatives':48s} {fmpy_d_wall:9.4f} {rtf(fmpy_d_wall):12.0f}")
         print(f"{sc.name + ': Pinocchio ABA + scipy LSODA':48s} {ref_wall:9.4f} {rtf(ref_wall):12.0f}   (nfev {nfev})")
-        if peer is not None:
-            print(f"{sc.name + ': Pinocchio ABA (C++) + CVODE':48s} {peer['wall']:9.4f} {rtf(peer['wall']):12.0f}   "
+        for method, label in (("bdf", "CVODE"), ("adams", "CVODE Adams")):
+            peer = pin_cvode_run(sc, stop, method)
+            if peer is None:
+                continue
+            print(f"{sc.name + ': Pinocchio ABA (C++) + ' + label:48s} {peer['wall']:9.4f} {rtf(peer['wall']):12.0f}   "
                   f"(steps {peer['steps']:.0f}, rhs {peer['rhs']:.0f}, rhs_jac {peer['rhs_jac']:.0f})")  # fmt: skip
-            print(f"{'':4s}FMU from C vs Pinocchio C++ + CVODE: {peer['wall'] / c['wall']:.2f}x faster")
-        if peer_adams is not None:
-            print(f"{sc.name + ': Pinocchio ABA (C++) + CVODE Adams':48s} {peer_adams['wall']:9.4f} "
-                  f"{rtf(peer_adams['wall']):12.0f}   (steps {peer_adams['steps']:.0f}, rhs {peer_adams['rhs']:.0f}, "
-                  f"rhs_jac {peer_adams['rhs_jac']:.0f})")  # fmt: skip
-            print(f"{'':4s}FMU from C vs Pinocchio C++ + CVODE Adams: {peer_adams['wall'] / c['wall']:.2f}x faster")
+            print(f"{'':4s}FMU from C vs Pinocchio C++ + {label}: {peer['wall'] / c['wall']:.2f}x faster")
         print(
             f"{'':4s}FMU from C vs reference: {ref_wall / c['wall']:.1f}x faster (with input derivatives "
             f"{ref_wall / cd['wall']:.1f}x); FMPy over C: "

@@ -1,8 +1,9 @@
 // pin_cvode.cpp: the strongest peer of the FMU on bench/fmu_sim.py's motions: Pinocchio's ABA in C++
 // (header-only, -O3) integrated by the same CVODE (the system's SUNDIALS: BDF, or Adams with the argument
-// "adams", dense direct Newton, its own difference-quotient Jacobian) at the same tolerances, with the torques held over each communication step
-// as an importer holds them (CVodeSetStopTime at every step, no re-initialization). Friction is the smooth
-// law of the same parameters (tanh in place of the stick-slip modes: Pinocchio has no stick-slip).
+// "adams", dense direct Newton, its own difference-quotient Jacobian) at the same tolerances, with the torques
+// held over each communication step as an importer holds them (CVodeSetStopTime at every step, no
+// re-initialization). Friction is the smooth law of the same parameters (tanh in place of the stick-slip
+// modes: Pinocchio has no stick-slip).
 //
 // stdin: the model as bench/kernels.py dumps it (first line "n iters nstates" with iters = nstates = 0),
 // then "stop h rtol atol", the amplitudes (n), q0 (n), and "viscous coulomb static stribeck smooth".
