@@ -405,6 +405,58 @@ def test_background_writer_equals_the_in_process_writer(tmp_path, monkeypatch, w
             simulate(**{**args, "stop_time": 0.05}, out=tmp_path / "bad.mcap", pose_rate=bad)
 
 
+PIPED_RUN = """
+import fcntl, os, sys
+import harness.log.background as lw
+import harness.simulate as sim
+
+real_pipe = os.pipe
+
+
+def one_page_pipe():
+    r, w = real_pipe()
+    fcntl.fcntl(w, fcntl.F_SETPIPE_SZ, 4096)
+    return r, w
+
+
+def open_with_a_note(*args, **kwargs):
+    log = real_open(*args, **kwargs)
+    log.metadata("note", {"text": "x" * 20_000})  # 20 kB through the pipe
+    return log
+
+
+os.pipe = one_page_pipe  # every pipe of the run's log holds one page
+lw.PAYLOAD = 16  # every block with an event takes the pipe
+real_open, sim.open_log = sim.open_log, open_with_a_note
+sim.simulate(spec="rr", stop_time=float(sys.argv[2]), step=1e-3, out=sys.argv[1], quiet=True,
+             sets=dict(zip(sys.argv[3::2], map(float, sys.argv[4::2]))))
+"""
+
+
+def test_messages_beyond_the_pipes_buffer_reach_the_background_writer(tmp_path, monkeypatch):
+    """What does not fit in shared memory goes to the writer through a pipe, and the count that tells the writer
+    to read it comes first: a message beyond the pipe's buffer (64 KiB on Linux) blocks the simulation only until
+    the writer reads it. Here every pipe holds one page (4 KiB), every block's events take the pipe, and a
+    metadata record of 20 kB exceeds it. The log equals the in-process writer's. With the pipe written
+    before the count, this run hung (as did the 60 s Panda log of tests/test_log_read.py at 64 KiB, once a
+    block's events filled it)."""
+    import harness.simulate as sim
+
+    stop = (sim.BACKGROUND_STEPS + 3) * 1e-3
+    out = tmp_path / "piped.mcap"
+    sets = [str(x) for kv in STICKY.items() for x in kv]
+    p = subprocess.run([sys.executable, "-c", PIPED_RUN, str(out), str(stop), *sets], capture_output=True, text=True,
+                       timeout=120, cwd=ROOT_DIR)  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    piped = load(out)
+    assert len(piped.events) > 0 and piped.metadata["note"] == {"text": "x" * 20_000}
+    monkeypatch.setattr(sim, "BACKGROUND_STEPS", 10**9)
+    fore = load(simulate(spec="rr", stop_time=stop, step=1e-3, sets=STICKY, quiet=True, out=tmp_path / "fore.mcap").out)
+    assert piped.channels == fore.channels and piped.events == fore.events
+    for topic, df in fore.frames.items():
+        pd.testing.assert_frame_equal(piped.frames[topic], df, check_exact=True)
+
+
 def test_runs_fall_back_to_forked_writers_when_the_server_is_gone(tmp_path):
     """The writer server dies (here: killed): later runs fork their writers from the simulation and
     log the same as before, and the server is not started again."""

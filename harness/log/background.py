@@ -5,7 +5,8 @@ The simulation and its writer share everything by file descriptor (``Fds``):
 - the ring: a memfd that both map, holding the rows, then each slot's pickled events and mode
   flags (stuck, at_limit), then each slot's announcement;
 - two counting eventfds: ``sent`` (one count per message) and ``free`` (one per slot handed back);
-- a message pipe, written by the simulation;
+- a message pipe, written by the simulation, each message after its count (the writer reads the pipe only for a
+  counted message, and a message beyond the pipe's buffer blocks the simulation until the writer reads it);
 - a ready pipe, written by the writer: "ready" or its startup error, then "closed";
 - an alive pipe, which nobody writes: its EOF tells the writer that the simulation is gone.
 

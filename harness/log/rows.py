@@ -216,25 +216,28 @@ class BackgroundLog(Rows):
             raise self._died() from None
 
     def _send(self, msg: tuple[Any, ...]) -> None:
+        # The count goes first: the writer reads the pipe only for a counted message, and a message beyond the
+        # pipe's buffer (64 KiB) blocks this write until the writer reads it.
         self._check_ready()
-        self._pipe(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
         self._seq += 1
         os.eventfd_write(self._sent, 1)
+        self._pipe(pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL))
 
     def _hand_over(self, slot: int, rows: int, events: Events, modes: ModeChanges) -> None:
-        size = 0
+        size, piped = 0, b""
         if events or modes:
             data = pickle.dumps((events, modes), protocol=pickle.HIGHEST_PROTOCOL)
             size = len(data)
             if size <= self._payload.shape[1]:
                 self._payload[slot, :size] = np.frombuffer(data, np.uint8)
-            else:  # very many events in one block: the writer reads them from the pipe
-                self._pipe(data)
-                size = -1
+            else:  # very many events in one block: the writer reads them from the pipe, once counted (_send)
+                piped, size = data, -1
         self._check_ready()
         self._announced[slot] = self._seq, rows, size  # the count below orders these stores before the writer's read
         self._seq += 1
         os.eventfd_write(self._sent, 1)
+        if piped:
+            self._pipe(piped)
 
     def _next_slot(self) -> None:
         while True:  # the next slot, once the writer has handed it back
