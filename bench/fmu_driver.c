@@ -53,7 +53,7 @@ int main(int argc, char **argv)
     static const char *const stat_names[] = {"steps", "rhs", "roots", "events", "err_fails",
                                              "newton_iters", "lu_setups", "jac_evals", "rhs_jac", "reinits",
                                              "roots_reused", "input_jumps", "limit_events", "modes_kept",
-                                             "aba_responses"};
+                                             "aba_responses", "conv_fails", "solver_switches"};
     enum { NSTATS = sizeof stat_names / sizeof stat_names[0] };
     void (*stats)(void *, long *) = (void (*)(void *, long *))dlsym(so, "manip_fmu_statistics");
     const double stop = atof(argv[4]), h = atof(argv[5]), tol = atof(argv[6]);

@@ -873,7 +873,9 @@ class Sequence:
         arr, vals = self._reals(nx)
         f = self.fz._fn(f"{self.prefix()}SetContinuousStates", C.c_int, C.c_void_p, C.c_void_p, C.c_size_t)
         ok = nx == 2 * self.n and arr is not None and all(math.isfinite(v) for v in vals)
-        self.done("SetContinuousStates", "me_set_states", f(self.inst, arr, nx), {OK} if ok else {ERROR})
+        if self.done("SetContinuousStates", "me_set_states", f(self.inst, arr, nx), {OK} if ok else {ERROR}) == OK:
+            # states near 1e308: finite, accepted, and the outputs' dynamics may overflow (Error, with why)
+            self.extreme = self.extreme or any(abs(v) >= 1e300 for v in vals)
 
     def me_get(self) -> None:
         rng = self.fz.rng

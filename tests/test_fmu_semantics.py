@@ -205,7 +205,7 @@ def test_errors_explain_themselves_with_logging_off(fmus, version):
     drive(r, 200)  # the arm falls: stick and slip events happen, unlogged
     assert r.get("friction_events") > 0 and r.log == []
     r.set_tau([1e300, 0.0])
-    with pytest.raises(FMUError, match=r"discard.*CVODE failed with CV_\w+"):
+    with pytest.raises(FMUError, match=r"discard.*CVODE (failed with CV_\w+|lost its step size)"):
         r.step(H)
     assert all(rec.status >= 2 for rec in r.log)
     with pytest.raises(FMUError, match=r"Set(Real|Float64) must not be called in state Step Discarded"):
@@ -352,8 +352,9 @@ def test_a_fast_arm_takes_the_held_inputs_response_from_its_last_aba_call(fmus):
     M^-1 dtau from the articulated inertias of CVODE's last right-hand side (manip_aba_response) instead of
     factoring M. The Panda without gravity, viscous friction 1 N m s/rad, held sinusoids of up to 30 N m:
     its joints reach 30 rad/s. At tolerance 1e-6, q agrees with a run at 1e-10 to 1.5e-3 (6.9e-4 measured),
-    in under 1.25 CVODE steps per communication step (2,072 in 2,000). The step count tells a wrong response:
-    9.2x as many steps without it, 3.5x with it 10 % short, 6.8x with it 50 % long."""
+    in under 1.25 CVODE steps per communication step (2,065 in 2,000; Adams hands over to Newton at 39 ms). The
+    step count tells a wrong response: 9.2x as many steps without it, 3.5x with it 10 % short, 6.8x with it 50 %
+    long."""
     from harness.robots.robot import Friction
 
     fr = Friction(viscous=1.0, coulomb=0.0, static=0.0, stribeck_velocity=0.0)
@@ -376,9 +377,9 @@ def test_the_default_integrator_is_adams_as_accurate_as_bdf_in_fewer_steps(fmus)
     """The Co-Simulation integrates with CVODE's Adams-Moulton method unless `integrator` is bdf
     (docs/fmu.md): between its events the arm is not stiff, and Adams (orders up to 12) takes fewer steps
     than BDF (up to 5) at the same tolerance, as accurately. The hanging Panda of the test above for 3 s,
-    against runs at tolerance 1e-11 (Adams and BDF agree there to 5.9e-8): at 1e-6 the run without the
-    parameter equals the Adams run bitwise, and Adams's error is within BDF's (2.6e-5 and 3.6e-5). The
-    open-loop Panda's first second (3 N m sinusoids under gravity): 1,549 steps against BDF's 1,727."""
+    against runs at tolerance 1e-11 (Adams and BDF agree there to 4.6e-8): at 1e-6 the run without the
+    parameter equals the Adams run bitwise, and Adams's error is within BDF's (2.2e-5 and 3.6e-5). The
+    open-loop Panda's first second (3 N m sinusoids under gravity): 1,580 steps against BDF's 1,727."""
     from harness.robots.robot import Friction
 
     fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
@@ -405,3 +406,45 @@ def test_the_default_integrator_is_adams_as_accurate_as_bdf_in_fewer_steps(fmus)
     falling = {"gravity[3]": -9.81, **q0}
     steps = {k: run(1.0, 1e-6, falling, np.full(7, 3.0), integrator=k)[1] for k in ("adams", "bdf")}
     assert steps["adams"] < 0.95 * steps["bdf"], steps
+
+
+def test_adams_iterates_without_a_jacobian_until_the_arm_is_stiff(fmus):
+    """Adams solves its corrector by fixed-point iteration, with neither Jacobian nor LU, and hands over to
+    Newton on the analytic Jacobian where its mean step h and the arm's damping rate rho = |M_FF^-1 D_F|_inf
+    (D, the friction's slope d tau_f / d qd) make h rho large: there fixed-point iteration needs many more
+    steps (docs/fmu.md). The open-loop Panda's first second (3 N m sinusoids under gravity): no Jacobian, no
+    LU and no switch, in 1,580 steps and 1,651 iterations. The hanging Panda with viscous friction of
+    300 N m s/rad on every joint (rho ~ 6e3 1/s): Adams switches to Newton in its first 10 ms (at 8 ms), then
+    takes fewer steps than BDF (2,727 against 3,601), as accurately against a BDF run at 1e-10 (7.6e-8 and
+    7.4e-8). With fixed-point iteration throughout it takes 5,012 steps, and the test fails."""
+    from harness.robots.robot import Friction
+
+    def run(path, stop: float, tol: float, params: dict, amp: np.ndarray, **integrator: str) -> tuple:
+        phase = 0.7 * np.arange(7)
+        _, out, r = simulate(path, stop, H, tau=lambda t, r: amp * np.sin(2 * t + phase), tolerance=tol,
+                             **params, **integrator)  # fmt: skip
+        log = [rec.message for rec in r.log if "Adams continues" in rec.message]
+        stats = r.statistics()
+        r.close()
+        return out["q"], stats, log
+
+    fr = Friction(viscous=0.05, coulomb=0.8, static=1.2, stribeck_velocity=0.05)
+    path = fmus.get(panda().without_limits().with_friction(fr), 2, key="panda_stick_slip_free")
+    falling = {"gravity[3]": -9.81, **dict(zip((f"q0[{i + 1}]" for i in range(7)), panda().q0, strict=True))}
+    _, s, log = run(path, 1.0, 1e-6, falling, np.full(7, 3.0))
+    assert s["jac_evals"] == s["lu_setups"] == s["solver_switches"] == 0 and log == [], (s, log)
+    assert s["newton_iters"] < 1.1 * s["steps"]  # one iteration a step, mostly
+
+    stiff = panda().without_limits().with_friction(Friction(viscous=300.0, coulomb=0.8, static=1.2,
+                                                            stribeck_velocity=0.05))  # fmt: skip
+    path = fmus.get(stiff, 2, key="panda_viscous_300")
+    hanging = {"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}}
+    amp = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5])
+    ref, _, _ = run(path, 1.0, 1e-10, hanging, amp, integrator="bdf")
+    adams, sa, log = run(path, 1.0, 1e-6, hanging, amp)
+    bdf, sb, _ = run(path, 1.0, 1e-6, hanging, amp, integrator="bdf")
+    assert sa["solver_switches"] == 1 and len(log) == 1 and "Newton" in log[0], log
+    assert float(re.search(r"t = ([0-9.e-]+)", log[0]).group(1)) < 0.01, log
+    assert sa["steps"] < sb["steps"] and sa["lu_setups"] > 0, (sa, sb)
+    err_adams, err_bdf = np.abs(adams - ref).max(), np.abs(bdf - ref).max()
+    assert err_adams < 1.5 * err_bdf and err_adams < 2e-7, (err_adams, err_bdf)

@@ -100,6 +100,44 @@ def test_a_state_restored_into_another_instance_continues_bitwise_like_the_one_t
     np.testing.assert_array_equal(run(b, 200, 200, 0.01), first)
 
 
+def test_a_state_saved_while_adams_iterates_by_newton_continues_bitwise_in_another_instance(fmus):
+    """A stiff arm's Adams iterates by Newton (docs/fmu.md); a save and a restore both restart it with
+    fixed-point iteration and its next stiffness check FMU_STIFF_STEPS steps on, so the two instances continue
+    bitwise the same. The hanging Panda with viscous friction of 300 N m s/rad: the saving instance switched
+    to Newton in its first 10 ms, the restoring one ran without friction's stiffness (viscous 0.05) first."""
+    from harness.robots.robot import Friction
+
+    def arm(viscous: float) -> Runner:
+        robot = preset("panda").without_limits().with_friction(
+            Friction(viscous=viscous, coulomb=0.8, static=1.2, stribeck_velocity=0.05))  # fmt: skip
+        r = Runner(fmus.get(robot, 2, key=f"panda_viscous_{viscous:g}"))
+        r.initialize(tolerance=1e-6, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
+        return r
+
+    amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
+
+    def run(r: Runner, k0: int, steps: int) -> np.ndarray:
+        out = []
+        for k in range(k0, k0 + steps):
+            r.set_tau(amp * np.sin(2e-3 * k + phase))
+            r.step(1e-3)
+            out.append(r.vector("q"))
+        return np.array(out)
+
+    a = arm(300.0)
+    run(a, 0, 100)
+    assert a.statistics()["solver_switches"] == 1  # Newton now
+    data, t_saved = serialize(a), a.time
+    first = run(a, 100, 100)
+    assert a.statistics()["solver_switches"] == 2  # the save's restart went back to fixed point, and stiff again
+    b = Runner(a.path)
+    b.initialize(tolerance=1e-6, **{"gravity[3]": 9.81, **{f"joint[{i + 1}].viscous": 0.05 for i in range(7)}})
+    run(b, 0, 50)
+    deserialize_and_set(b, data)
+    b.time = t_saved
+    np.testing.assert_array_equal(run(b, 100, 100), first)
+
+
 def refused(r: Runner, data: bytes, name: str = "") -> str:
     before = len(r.log)
     with pytest.raises(FMICallException):

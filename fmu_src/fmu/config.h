@@ -24,7 +24,7 @@ enum {
     FMU_STAT_ROOTS,        /* root-function (stick-slip indicator) calls */
     FMU_STAT_EVENTS,       /* friction events (stick and slip transitions) */
     FMU_STAT_ERR_FAILS,    /* local error test failures */
-    FMU_STAT_NEWTON_ITERS, /* nonlinear (Newton) iterations */
+    FMU_STAT_NEWTON_ITERS, /* nonlinear iterations (Newton or fixed-point) */
     FMU_STAT_LU_SETUPS,    /* linear solver setups (LU factorizations) */
     FMU_STAT_JAC_EVALS,    /* Jacobian evaluations */
     FMU_STAT_RHS_JAC,      /* right-hand-side calls for difference-quotient Jacobians */
@@ -34,6 +34,8 @@ enum {
     FMU_STAT_LIMIT_EVENTS, /* impacts on the joint stops and departures from them */
     FMU_STAT_MODES_KEPT,   /* communication points whose stick-slip check the last right-hand side decided */
     FMU_STAT_ABA_RESPONSES, /* input jumps whose response M_FF^-1 dtau the last ABA call gave (no M factored) */
+    FMU_STAT_CONV_FAILS,   /* nonlinear iterations that did not converge (CVODE retried the step smaller) */
+    FMU_STAT_SOLVER_SWITCHES, /* Adams' changes between fixed-point iteration and Newton (the arm's stiffness) */
     FMU_NSTATS
 };
 

@@ -665,7 +665,10 @@ fmu_status fmu_get_state(fmu_instance *fi, fmu_saved **out)
         if (fi->vars[k].causality == CA_PARAMETER) *p++ = fi->vars[k].real ? *fi->vars[k].real : *fi->vars[k].integer;
     /* The integrator restarts here, in this run and in any run restored from s:
      * both continue from identical solver states, so they agree bitwise. */
-    if (fi->state == ST_STEP) fmu_integrator_restart(fi);
+    if (fi->state == ST_STEP && fmu_integrator_restart(fi)) {
+        fmu_free_state(s);
+        return FMU_ERROR;
+    }
     *out = s;
     return FMU_OK;
 }
@@ -729,8 +732,7 @@ fmu_status fmu_set_state(fmu_instance *fi, const fmu_saved *s)
     if (fi->state == ST_INSTANTIATED || fi->state == ST_INITIALIZATION) {
         fmu_integrator_free(fi); /* ExitInitializationMode creates it */
     } else if (!fi->model_exchange) {
-        if (!fi->cv && fmu_integrator_create(fi)) return FMU_ERROR;
-        fmu_integrator_restart(fi);
+        if ((!fi->cv && fmu_integrator_create(fi)) || fmu_integrator_restart(fi)) return FMU_ERROR;
     }
     return FMU_OK;
 }

@@ -1,7 +1,7 @@
 /*
  * integrator.c: the forward dynamics x' = f(x), x = (q, qd), integrated by
- * SUNDIALS CVODE (BDF + dense direct Newton by default, or Adams), with the
- * stick-slip transitions as state events found by CVODE's root finder.
+ * SUNDIALS CVODE (Adams-Moulton by default, or BDF), with the stick-slip
+ * transitions as state events found by CVODE's root finder.
  *
  *   q'  = qd
  *   qd' = qdd(q, qd, tau + J^T w)   (core: ABA, or the stick-slip solve)
@@ -41,6 +41,8 @@
 #include <sundials/sundials_context.h>
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_dense.h>
+#include <sunnonlinsol/sunnonlinsol_fixedpoint.h>
+#include <sunnonlinsol/sunnonlinsol_newton.h>
 
 #if SUNDIALS_VERSION_MAJOR >= 7
 #define MANIP_COMM_NULL SUN_COMM_NULL
@@ -51,7 +53,8 @@ typedef int SUNErrCode;
 
 struct fmu_integrator {
     SUNContext ctx;
-    void *mem;
+    void *mem;           /* the CVODE integrating */
+    void *mem_spare;     /* Adams: its other CVODE (Newton while fixed-point iteration integrates, or the reverse) */
     N_Vector y;
     SUNMatrix A;
     SUNLinearSolver LS;
@@ -82,6 +85,15 @@ struct fmu_integrator {
     long modes_kept;     /* communication points whose mode check the last right-hand side decided (FMU_STAT_MODES_KEPT) */
     long aba_responses;  /* torque responses aba_responds gave (FMU_STAT_ABA_RESPONSES) */
     double *jac_work;    /* dqdd/dq, dqdd/dqd (n x n each) and qdd (n) of the analytic Jacobian (jacobian) */
+    /* Adams' two nonlinear solvers, each in its own CVODE (choose_solver): fixed-point iteration while the arm is
+     * not stiff, Newton on the analytic Jacobian where it is. newton: the active CVODE's is Newton (BDF: always). */
+    SUNNonlinearSolver nls_fixed;
+    double fp_rate, fp_delp, fp_gamma; /* its contraction rate, last correction and the gamma of the rate */
+    int newton, side_checks; /* side_checks: consecutive checks that found the other solver the better */
+    long steps_checked, reinits_checked; /* the step and re-initialization counts at the last check */
+    double t_checked;        /* and its time */
+    long switches;           /* FMU_STAT_SOLVER_SWITCHES */
+    double *stiff_work;      /* M_FF and its factor (n x n), one column of M_FF^-1 D (n) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
 
@@ -94,8 +106,9 @@ static void cvode_counters(const struct fmu_integrator *cv, long out[FMU_NSTATS]
     if (cv->nroots) CVodeGetNumGEvals(cv->mem, &out[FMU_STAT_ROOTS]);
     CVodeGetNumErrTestFails(cv->mem, &out[FMU_STAT_ERR_FAILS]);
     CVodeGetNumNonlinSolvIters(cv->mem, &out[FMU_STAT_NEWTON_ITERS]);
+    CVodeGetNumNonlinSolvConvFails(cv->mem, &out[FMU_STAT_CONV_FAILS]);
     CVodeGetNumLinSolvSetups(cv->mem, &out[FMU_STAT_LU_SETUPS]);
-    if (cv->A) {
+    if (cv->newton) { /* the fixed-point CVODE has no linear solver */
         CVodeGetNumJacEvals(cv->mem, &out[FMU_STAT_JAC_EVALS]);
         CVodeGetNumLinRhsEvals(cv->mem, &out[FMU_STAT_RHS_JAC]);
     }
@@ -225,6 +238,32 @@ static void err_handler(int code, const char *module, const char *function, char
 }
 #endif
 
+/* CVODE's convergence test of its corrector (cvNlsConvTest), for the fixed-point iteration, with the contraction
+ * rate kept across steps. CVODE keeps Newton's rate between its linear-solver setups, but restarts it at 1 every
+ * step where no linear solver is attached: every step then takes a second iteration to prove its first converged.
+ * The map y -> y_pred + gamma f(y) contracts at a rate proportional to gamma: its rate is kept while gamma stays
+ * within 30 % of the gamma it was measured at (as Newton's, CVodeSetDeltaGammaMaxLSetup's default), and starts
+ * over at 1 beyond that and at every (re)initialization. CRDOWN 0.3 and RDIV 2 are CVODE's. */
+static int fixed_point_converged(SUNNonlinearSolver nls, N_Vector ycor, N_Vector delta, sunrealtype tol, N_Vector ewt,
+                                 void *user)
+{
+    (void)ycor;
+    struct fmu_integrator *cv = ((fmu_instance *)user)->cv;
+    const double del = N_VWrmsNorm(delta, ewt);
+    int m = 0;
+    sunrealtype gamma = 0.0;
+    if (SUNNonlinSolGetCurIter(nls, &m) || CVodeGetCurrentGamma(cv->mem, &gamma)) return -1;
+    if (m == 0) { /* a new step: the rate scales with gamma */
+        cv->fp_rate = cv->fp_gamma != 0.0 ? cv->fp_rate * fabs(gamma / cv->fp_gamma) : 1.0;
+        cv->fp_gamma = gamma;
+    }
+    if (m > 0) cv->fp_rate = fmax(0.3 * cv->fp_rate, del / cv->fp_delp);
+    if (del * fmin(1.0, cv->fp_rate) <= tol) return 0; /* converged */
+    if (m > 0 && del > 2.0 * cv->fp_delp) return SUN_NLS_CONV_RECVR; /* diverging: CVODE retries smaller */
+    cv->fp_delp = del;
+    return SUN_NLS_CONTINUE;
+}
+
 /* ---- setup ----------------------------------------------------------------- */
 
 void fmu_integrator_free(fmu_instance *fi)
@@ -232,6 +271,8 @@ void fmu_integrator_free(fmu_instance *fi)
     struct fmu_integrator *cv = fi->cv;
     if (!cv) return;
     if (cv->mem) CVodeFree(&cv->mem);
+    if (cv->mem_spare) CVodeFree(&cv->mem_spare);
+    if (cv->nls_fixed) SUNNonlinSolFree(cv->nls_fixed);
     if (cv->LS) SUNLinSolFree(cv->LS);
     if (cv->A) SUNMatDestroy(cv->A);
     if (cv->y) N_VDestroy(cv->y);
@@ -249,6 +290,7 @@ void fmu_integrator_free(fmu_instance *fi)
     free(cv->q_resp);
     free(cv->T_resp);
     free(cv->jac_work);
+    free(cv->stiff_work);
     free(cv);
     fi->cv = NULL;
 }
@@ -258,6 +300,44 @@ static int fail(fmu_instance *fi, const char *what, int flag)
     fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVODE setup failed in %s (flag %d)", what, flag);
     fmu_integrator_free(fi);
     return -1;
+}
+
+/* One CVODE for the method lmm, with Newton on the analytic Jacobian (newton) or fixed-point iteration, the root
+ * functions and the step limits. Returns the name of the call that failed (its flag in *flag), or NULL. */
+static const char *cvode_memory(fmu_instance *fi, int lmm, int newton, void **out, int *flag)
+{
+    struct fmu_integrator *cv = fi->cv;
+    void *mem = *out = CVodeCreate(lmm, cv->ctx);
+    *flag = -1;
+    if (!mem) return "CVodeCreate";
+#if SUNDIALS_VERSION_MAJOR < 7
+    CVodeSetErrHandlerFn(mem, err_handler, fi);
+#endif
+    if ((*flag = CVodeInit(mem, rhs, fi->time, cv->y))) return "CVodeInit";
+    if ((*flag = CVodeSetUserData(mem, fi))) return "CVodeSetUserData";
+    if ((*flag = CVodeSStolerances(mem, fi->tolerance, fi->tolerance * FMU_ATOL_SCALE))) return "CVodeSStolerances";
+    if (newton) {
+        if ((*flag = CVodeSetLinearSolver(mem, cv->LS, cv->A))) return "CVodeSetLinearSolver";
+        if ((*flag = CVodeSetJacFn(mem, jacobian))) return "CVodeSetJacFn";
+    } else {
+        if ((*flag = CVodeSetNonlinearSolver(mem, cv->nls_fixed))) return "CVodeSetNonlinearSolver";
+        if ((*flag = SUNNonlinSolSetConvTestFn(cv->nls_fixed, fixed_point_converged, fi)))
+            return "SUNNonlinSolSetConvTestFn";
+    }
+    if ((*flag = CVodeSetMaxNumSteps(mem, FMU_MAX_INTERNAL_STEPS))) return "CVodeSetMaxNumSteps";
+    if (fi->max_step > 0.0 && (*flag = CVodeSetMaxStep(mem, fi->max_step))) return "CVodeSetMaxStep";
+    if (cv->nroots) {
+        if ((*flag = CVodeRootInit(mem, cv->nroots, roots))) return "CVodeRootInit";
+        CVodeSetNoInactiveRootWarn(mem);
+        /* Every indicator is positive in its mode and ends it where it falls through 0 (a joint stops, slips,
+         * reaches a stop, leaves one). One that starts at 0 and rises (a joint leaving a bound it was set on)
+         * is no event: CVODE reports decreasing crossings only. (rootsfound holds the directions: CVODE copies
+         * them.) */
+        for (int k = 0; k < cv->nroots; ++k) cv->rootsfound[k] = -1;
+        if ((*flag = CVodeSetRootDirection(mem, cv->rootsfound))) return "CVodeSetRootDirection";
+    }
+    *flag = 0;
+    return NULL;
 }
 
 int fmu_integrator_create(fmu_instance *fi)
@@ -281,15 +361,6 @@ int fmu_integrator_create(fmu_instance *fi)
     double *x = N_VGetArrayPointer(cv->y);
     memcpy(x, fi->q, (size_t)n * sizeof(double));
     memcpy(x + n, fi->qd, (size_t)n * sizeof(double));
-    cv->mem = CVodeCreate(fi->integrator_kind == FMU_INTEGRATOR_ADAMS ? CV_ADAMS : CV_BDF, cv->ctx);
-    if (!cv->mem) return fail(fi, "CVodeCreate", -1);
-#if SUNDIALS_VERSION_MAJOR < 7
-    CVodeSetErrHandlerFn(cv->mem, err_handler, fi);
-#endif
-    if ((flag = CVodeInit(cv->mem, rhs, fi->time, cv->y))) return fail(fi, "CVodeInit", flag);
-    if ((flag = CVodeSetUserData(cv->mem, fi))) return fail(fi, "CVodeSetUserData", flag);
-    if ((flag = CVodeSStolerances(cv->mem, fi->tolerance, fi->tolerance * FMU_ATOL_SCALE)))
-        return fail(fi, "CVodeSStolerances", flag);
     cv->A = SUNDenseMatrix(nx, nx, cv->ctx);
     if (!cv->A) return fail(fi, "SUNDenseMatrix", -1);
 #if !defined(MANIP_NO_SUNDIALS_KERNELS) /* bench: CMake -DMANIP_SUNDIALS_KERNELS=OFF */
@@ -300,13 +371,7 @@ int fmu_integrator_create(fmu_instance *fi)
 #if !defined(MANIP_NO_SUNDIALS_KERNELS) /* bench: CMake -DMANIP_SUNDIALS_KERNELS=OFF */
     fmu_fast_dense_solver(cv->LS);
 #endif
-    if ((flag = CVodeSetLinearSolver(cv->mem, cv->LS, cv->A))) return fail(fi, "CVodeSetLinearSolver", flag);
     cv->jac_work = calloc(2 * (size_t)n * n + (size_t)n, sizeof(double));
-    if (!cv->jac_work) return fail(fi, "allocation", -1);
-    if ((flag = CVodeSetJacFn(cv->mem, jacobian))) return fail(fi, "CVodeSetJacFn", flag);
-    if ((flag = CVodeSetMaxNumSteps(cv->mem, FMU_MAX_INTERNAL_STEPS))) return fail(fi, "CVodeSetMaxNumSteps", flag);
-    if (fi->max_step > 0.0 && (flag = CVodeSetMaxStep(cv->mem, fi->max_step)))
-        return fail(fi, "CVodeSetMaxStep", flag);
     cv->u_end = calloc((size_t)n + 6, sizeof(double));
     cv->free_index = calloc((size_t)n, sizeof(int));
     cv->stuck_resp = calloc((size_t)n, sizeof(int));
@@ -314,11 +379,11 @@ int fmu_integrator_create(fmu_instance *fi)
     cv->L_resp = calloc((size_t)n * n, sizeof(double));
     cv->q_resp = calloc((size_t)n, sizeof(double));
     cv->T_resp = calloc((size_t)n * n, sizeof(double));
-    if (!cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp || !cv->T_resp)
+    cv->lim_index = calloc((size_t)n, sizeof(int));
+    if (!cv->jac_work || !cv->u_end || !cv->free_index || !cv->stuck_resp || !cv->M || !cv->L_resp || !cv->q_resp ||
+        !cv->T_resp || !cv->lim_index)
         return fail(fi, "allocation", -1);
     cv->nfric = fi->friction_model == FMU_FRICTION_STICK_SLIP ? n : 0;
-    cv->lim_index = calloc((size_t)n, sizeof(int));
-    if (!cv->lim_index) return fail(fi, "allocation", -1);
     cv->nlim = 0;
     for (int i = 0; i < n; ++i)
         if (isfinite(fi->model->joint[i].lower) || isfinite(fi->model->joint[i].upper)) cv->lim_index[cv->nlim++] = i;
@@ -329,32 +394,140 @@ int fmu_integrator_create(fmu_instance *fi)
         cv->state0 = calloc(3 * (size_t)n, sizeof(double));
         cv->rhs_tau_f = calloc((size_t)n, sizeof(double));
         if (!cv->rootsfound || !cv->mode0 || !cv->state0 || !cv->rhs_tau_f) return fail(fi, "allocation", -1);
-        if ((flag = CVodeRootInit(cv->mem, cv->nroots, roots))) return fail(fi, "CVodeRootInit", flag);
-        CVodeSetNoInactiveRootWarn(cv->mem);
-        /* Every indicator is positive in its mode and ends it where it falls through 0 (a joint stops, slips,
-         * reaches a stop, leaves one). One that starts at 0 and rises (a joint leaving a bound it was set on)
-         * is no event: CVODE reports decreasing crossings only. */
-        int *down = calloc((size_t)cv->nroots, sizeof(int));
-        if (!down) return fail(fi, "allocation", -1);
-        for (int k = 0; k < cv->nroots; ++k) down[k] = -1;
-        flag = CVodeSetRootDirection(cv->mem, down);
-        free(down);
-        if (flag) return fail(fi, "CVodeSetRootDirection", flag);
     }
-    cv->t = fi->time;
+    const char *what;
+    if (fi->integrator_kind == FMU_INTEGRATOR_ADAMS) {
+        /* two CVODEs: fixed-point iteration (integrating first) and Newton (choose_solver) */
+        cv->nls_fixed = SUNNonlinSol_FixedPoint(cv->y, 0, cv->ctx);
+        cv->stiff_work = calloc((size_t)n * n + (size_t)n, sizeof(double));
+        if (!cv->nls_fixed || !cv->stiff_work) return fail(fi, "allocation", -1);
+        if ((what = cvode_memory(fi, CV_ADAMS, 1, &cv->mem_spare, &flag)) ||
+            (what = cvode_memory(fi, CV_ADAMS, 0, &cv->mem, &flag)))
+            return fail(fi, what, flag);
+    } else {
+        if ((what = cvode_memory(fi, CV_BDF, 1, &cv->mem, &flag))) return fail(fi, what, flag);
+        cv->newton = 1;
+    }
+    cv->t = cv->t_checked = fi->time;
     cv->restart = 0;
     return 0;
 }
 
-/* A restart (a state saved or restored, parameters set) also forgets torque_response's span: a run and any
- * run restored from the same state then continue from the same history, and agree bitwise. */
+/* ---- Adams' nonlinear solver ------------------------------------------------------------------------ */
+
+/* Adams integrates with Newton (newton = 1) or fixed-point iteration: the CVODE of that solver becomes the active
+ * one, and the next step restarts it. (One CVODE for both would keep a linear solver attached under fixed-point
+ * iteration, and with it a convergence rate from Newton's steps that no restart resets: runs restored from a state
+ * would not continue bitwise.) Its counters from when it was last active, already in stats, start over. */
+static int use_solver(fmu_instance *fi, int newton)
+{
+    struct fmu_integrator *cv = fi->cv;
+    cv->side_checks = 0;
+    if (cv->newton == newton) return 0;
+    long v[FMU_NSTATS];
+    cvode_counters(cv, v);
+    for (int k = 0; k < FMU_NSTATS; ++k) cv->stats[k] += v[k];
+    void *mem = cv->mem;
+    cv->mem = cv->mem_spare;
+    cv->mem_spare = mem;
+    const int flag = CVodeReInit(cv->mem, cv->t, cv->y);
+    if (flag) {
+        fmu_log(fi, FMU_ERROR, LOG_STATUS_ERROR, "CVodeReInit failed (flag %d) at t = %g", flag, cv->t);
+        return -1;
+    }
+    cvode_counters(cv, v); /* a linear solver's counters start over only at its CVODE's next step */
+    for (int k = 0; k < FMU_NSTATS; ++k) cv->stats[k] -= v[k];
+    cv->newton = newton;
+    cv->restart = 1;
+    return 0;
+}
+
+/* The arm's damping rate rho = |M_FF^-1 D_F|_inf at (q, qd) in the current mode: D = d tau_f / d qd, the
+ * friction's slope on each free joint (viscous, Stribeck and tanh terms), M_FF the free joints' mass matrix. It
+ * bounds the fastest decay of qd' = M^-1 (tau - V - G - tau_f(qd)); the arm's other rates (gravity's and
+ * the velocity terms' stiffness, sqrt |M^-1 dG/dq| and |M^-1 dV/dqd| ~ |qd|) are slower at an arm's usual speeds. */
+static int damping_rate(fmu_instance *fi, const double *q, const double *qd, double *rho)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    int free_[MANIP_MAX_DOF], nf = 0;
+    double d[MANIP_MAX_DOF], row[MANIP_MAX_DOF];
+    *rho = 0.0;
+    for (int i = 0; i < n; ++i)
+        if (!fi->stuck[i] && !fi->at_limit[i]) {
+            d[nf] = fabs(manip_friction_slope(&fi->model->joint[i].friction, fi->friction_model, qd[i], fi->dir[i]));
+            row[nf] = 0.0;
+            free_[nf++] = i;
+        }
+    if (!nf) return 0;
+    if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
+    double *L = cv->stiff_work, *x = L + (size_t)n * n;
+    for (int a = 0; a < nf; ++a)
+        for (int b = 0; b < nf; ++b) L[a * nf + b] = cv->M[free_[a] * n + free_[b]];
+    if (chol_factor(L, nf, nf)) return -1;
+    for (int b = 0; b < nf; ++b) { /* column b of M_FF^-1 D_F */
+        if (d[b] == 0.0) continue;
+        for (int a = 0; a < nf; ++a) x[a] = a == b ? d[b] : 0.0;
+        chol_solve(L, nf, nf, x);
+        for (int a = 0; a < nf; ++a) row[a] += fabs(x[a]);
+    }
+    for (int a = 0; a < nf; ++a) *rho = fmax(*rho, row[a]);
+    return 0;
+}
+
+/* Every FMU_STIFF_STEPS of CVODE's steps, at a communication point, Adams takes the nonlinear solver that suits
+ * its mean step h since the last check: fixed-point iteration needs neither Jacobian nor LU and converges fast
+ * where h rho is small; as h rho grows its iteration error inflates CVODE's error estimate, and its steps stall
+ * (at h rho ~ 0.3-0.5) where Newton's grow on: the arm is stiff, and Newton on the analytic Jacobian takes over.
+ * Hysteresis: fixed point hands over above FMU_STIFF_ABOVE at three checks in a row, Newton hands back below
+ * FMU_STIFF_BELOW at two (docs/fmu.md has the measurements). A window with an event's restart is skipped. A switch
+ * restarts CVODE (use_solver). */
+#define FMU_STIFF_STEPS 16
+#define FMU_STIFF_ABOVE 0.07
+#define FMU_STIFF_BELOW 0.025
+static int choose_solver(fmu_instance *fi)
+{
+    struct fmu_integrator *cv = fi->cv;
+    long nst = 0;
+    CVodeGetNumSteps(cv->mem, &nst);
+    nst += cv->stats[FMU_STAT_STEPS];
+    if (!cv->mem_spare || nst - cv->steps_checked < FMU_STIFF_STEPS) return 0;
+    const double h = (fi->time - cv->t_checked) / (double)(nst - cv->steps_checked); /* the steps' mean */
+    cv->steps_checked = nst;
+    cv->t_checked = fi->time;
+    if (cv->stats[FMU_STAT_REINITS] != cv->reinits_checked) { /* h is still growing from an event's restart */
+        cv->reinits_checked = cv->stats[FMU_STAT_REINITS];
+        return 0;
+    }
+    double rho;
+    if (damping_rate(fi, fi->q, fi->qd, &rho)) return 0; /* keep the solver */
+    const double hr = h * rho;
+    const int other = cv->newton ? hr < FMU_STIFF_BELOW : hr > FMU_STIFF_ABOVE;
+    if (!other) { cv->side_checks = 0; return 0; }
+    if (++cv->side_checks < (cv->newton ? 2 : 3)) return 0;
+    fmu_log(fi, FMU_OK, LOG_SOLVER, "t = %.9g: h rho = %.3g: Adams continues with %s", fi->time, hr,
+            cv->newton ? "fixed-point iteration" : "Newton's method (the arm is stiff)");
+    ++cv->switches;
+    return use_solver(fi, !cv->newton);
+}
+
+/* A restart (a state saved or restored, parameters set) also forgets torque_response's span, and Adams starts
+ * over with fixed-point iteration: a run and any run restored from the same state then continue from the same
+ * history, and agree bitwise. */
 int fmu_integrator_restart(fmu_instance *fi)
 {
     struct fmu_integrator *cv = fi->cv;
     if (!cv) return 0;
     cv->restart = 1;
     cv->resp_valid = cv->resp_factored = cv->resp_points = cv->resp_quick = 0;
-    return 0;
+    if (!cv->mem_spare) return 0;
+    cv->fp_gamma = 0.0; /* the fixed-point iteration's rate starts over */
+    /* Adams starts over with fixed-point iteration, its next check FMU_STIFF_STEPS steps on */
+    long nst = 0;
+    CVodeGetNumSteps(cv->mem, &nst);
+    cv->steps_checked = nst + cv->stats[FMU_STAT_STEPS];
+    cv->t_checked = fi->time;
+    return use_solver(fi, 0);
 }
 
 /* A root: CVODE's root information as the joints' events (events.c), on CVODE's state. */
@@ -612,6 +785,15 @@ static void absorb_input_jump(fmu_instance *fi, const input_step *js)
     ++fi->cv->jumps;
 }
 
+/* CVODE returned tret from within its last step [t_n - h, t_n], a step of this communication step's. */
+static int within_last_step(const fmu_instance *fi, double tret, double t_end)
+{
+    sunrealtype tn = 0.0, hu = 0.0;
+    if (CVodeGetCurrentTime(fi->cv->mem, &tn) || CVodeGetLastStep(fi->cv->mem, &hu)) return 0;
+    const double span = t_end - fi->time, fuzz = 1e-12 * (fabs(t_end) + span);
+    return isfinite(tn) && hu > 0.0 && hu <= span + fuzz && tret <= tn + fuzz && tret >= tn - hu - fuzz;
+}
+
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
 {
     struct fmu_integrator *cv = fi->cv;
@@ -661,6 +843,19 @@ retry:;
             if (last_time) *last_time = fi->time;
             return FMU_DISCARD;
         }
+        if (!within_last_step(fi, tret, t_end)) {
+            /* an overflowing motion can leave CVODE's step size at 0 or beyond any bound, and CVODE then returns
+             * a time its last step did not reach, with a state it could not interpolate */
+            sunrealtype tn = 0.0, hu = 0.0;
+            CVodeGetCurrentTime(cv->mem, &tn);
+            CVodeGetLastStep(cv->mem, &hu);
+            fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "CVODE lost its step size (h = %g at t = %.9g) and returned "
+                    "t = %.9g in the step [%.9g, %.9g]: step discarded", (double)hu, (double)tn, (double)tret,
+                    fi->time, t_end);
+            undo_step(fi, events0);
+            if (last_time) *last_time = fi->time;
+            return FMU_DISCARD;
+        }
         cv->t = tret;
         if (flag == CV_ROOT_RETURN) {
             if (++events > FMU_MAX_EVENTS_PER_STEP) {
@@ -684,6 +879,7 @@ retry:;
     fmu_input_values(fi, t_end - fi->time, cv->u_end, cv->u_end + n); /* for input_jump */
     fi->time = t_end;
     cv->t = t_end;
+    if (choose_solver(fi)) return FMU_ERROR;
     if (last_time) *last_time = t_end;
     return FMU_OK;
 }
@@ -699,4 +895,5 @@ void fmu_integrator_stats(const fmu_instance *fi, long out[FMU_NSTATS])
     out[FMU_STAT_INPUT_JUMPS] = cv->jumps;
     out[FMU_STAT_MODES_KEPT] = cv->modes_kept;
     out[FMU_STAT_ABA_RESPONSES] = cv->aba_responses;
+    out[FMU_STAT_SOLVER_SWITCHES] = cv->switches;
 }

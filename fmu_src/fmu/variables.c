@@ -213,8 +213,8 @@ int fmu_build_variables(fmu_instance *fi)
     x->declared = "FrictionModel";
     x->min = 0; x->max = 2;
     CHECK(x = add(b, "integrator", VT_ENUM, CA_PARAMETER, VA_FIXED, NULL,
-                  "CVODE method, both with a dense direct Newton on the analytic Jacobian: adams "
-                  "(Adams-Moulton, the default) or bdf (for stiff setups)"));
+                  "CVODE method: adams (Adams-Moulton, the default: fixed-point iteration, and a dense "
+                  "Newton on the analytic Jacobian while the arm is stiff) or bdf (Newton always, for stiff setups)"));
     x->integer = &fi->integrator_enum;
     x->declared = "Integrator";
     x->min = 0; x->max = 1;

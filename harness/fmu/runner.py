@@ -67,6 +67,7 @@ INTEGRATORS = {"bdf": 0, "adams": 1}
 STATISTICS = (
     "steps", "rhs", "roots", "events", "err_fails", "newton_iters", "lu_setups", "jac_evals", "rhs_jac",
     "reinits", "roots_reused", "input_jumps", "limit_events", "modes_kept", "aba_responses",
+    "conv_fails", "solver_switches",
 )  # fmt: skip
 
 
