@@ -52,6 +52,17 @@ def deserialize_and_set(r: Runner, data: bytes) -> None:
         f.setFMUState(f.deserializeFMUState(data))
 
 
+def driven(r: Runner, k0: int, steps: int, amp: float | np.ndarray) -> np.ndarray:
+    """q after each of `steps` 1 ms steps from step k0, under the torques amp sin(2 t + 0.7 i) at t = k0 ms on."""
+    phase = 0.7 * np.arange(r.n)
+    out = []
+    for k in range(k0, k0 + steps):
+        r.set_tau(amp * np.sin(2e-3 * k + phase))
+        r.step(1e-3)
+        out.append(r.vector("q"))
+    return np.array(out)
+
+
 def continuation(r: Runner, steps: int = 30) -> np.ndarray:
     out = []
     for _ in range(steps):
@@ -79,16 +90,7 @@ def test_a_state_restored_into_another_instance_continues_bitwise_like_the_one_t
     restart the saving instance would go on with the factor from its first points); the second instance first
     held it at rest, with constant inputs (no factor). Without the restart 1,393 of the 1,400 values differ."""
     path = fmus.get(preset("panda").without_limits(), 2, key="panda_free")
-    phase = 0.7 * np.arange(7)
-
-    def run(r: Runner, k0: int, steps: int, amp: float) -> np.ndarray:
-        out = []
-        for k in range(k0, k0 + steps):
-            r.set_tau(amp * np.sin(2e-3 * k + phase))
-            r.step(1e-3)
-            out.append(r.vector("q"))
-        return np.array(out)
-
+    run = driven
     a, b = Runner(path), Runner(path)
     for r in (a, b):
         r.initialize(tolerance=1e-6, friction_model="none", **{"gravity[3]": 0.0})
@@ -114,15 +116,10 @@ def test_a_state_saved_while_adams_iterates_by_newton_continues_bitwise_in_anoth
         r.initialize(tolerance=1e-6, **{"gravity[3]": 9.81, **{f"q0[{i + 1}]": 0.0 for i in range(7)}})
         return r
 
-    amp, phase = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5]), 0.7 * np.arange(7)
+    amp = np.array([0.5, 6, 0.5, 4, 0.5, 1.5, 0.5])
 
     def run(r: Runner, k0: int, steps: int) -> np.ndarray:
-        out = []
-        for k in range(k0, k0 + steps):
-            r.set_tau(amp * np.sin(2e-3 * k + phase))
-            r.step(1e-3)
-            out.append(r.vector("q"))
-        return np.array(out)
+        return driven(r, k0, steps, amp)
 
     a = arm(300.0)
     run(a, 0, 100)
