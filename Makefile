@@ -175,7 +175,7 @@ bench: venv build
 
 # This checkout's FMU against an earlier revision's (REV, default the one #14's targets were stated at)
 bench-against: venv build
-	$(PY) bench/fmu_against.py $(if $(REV),--rev $(REV))
+	$(PY) bench/fmu_against.py --instructions $(if $(REV),--rev $(REV))
 
 # The sample logs in recordings/ (each under 2 MB)
 recordings: build

@@ -6,7 +6,11 @@ sources, its own `manip build`, the same SUNDIALS as build/) beside this checkou
 the same C master (build/fmu_driver) in ROUNDS alternating rounds, each keeping its best: the speedup is
 measured within the same minutes.
 
-    python bench/fmu_against.py [--rev REV] [--stop 10] [--rounds 8]
+    python bench/fmu_against.py [--rev REV] [--stop 10] [--rounds 8] [--instructions]
+
+On days when the VM's speed moves within seconds, the wall-time ratios scatter (from 1.3x to 1.9x for the same
+two binaries); --instructions adds each run's instruction count under valgrind's callgrind, which does not
+move, and their ratio.
 
 REV defaults to BASELINE, the revision the Co-Simulation's real-time targets of the analytic-Jacobian
 issue were stated against (the last one whose CVODE built its Jacobian from difference quotients). It must
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tarfile
@@ -99,6 +104,16 @@ def revision_fmu(rev: str, work: Path) -> Path:
     return fmu
 
 
+def instructions(cmd: list[str]) -> int:
+    """The instructions one fmu_driver run executes, counted by valgrind's callgrind (deterministic)."""
+    p = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *cmd], capture_output=True,
+                       text=True)  # fmt: skip
+    found = re.search(r"Collected : (\d+)", p.stderr)
+    if p.returncode or not found:
+        sys.exit(f"fmu_against: callgrind failed (exit {p.returncode}): {p.stderr[-2000:]}")
+    return int(found.group(1))
+
+
 class Driven:
     """One FMU under build/fmu_driver: its binary, resources, GUID and value references."""
 
@@ -118,6 +133,7 @@ def main() -> int:
     ap.add_argument("--rev", default=BASELINE, help=f"the earlier revision (default {BASELINE})")
     ap.add_argument("--stop", type=float, default=10.0, help="simulated seconds per run")
     ap.add_argument("--rounds", type=int, default=8, help="alternating rounds (each side keeps its best)")
+    ap.add_argument("--instructions", action="store_true", help="also count each run's instructions (callgrind)")
     args = ap.parse_args()
     if args.stop <= 0 or args.rounds < 1:
         ap.error("--stop must be > 0 and --rounds >= 1")
@@ -157,6 +173,9 @@ def main() -> int:
                       f"{r['rhs'] + r.get('rhs_jac', 0):8.0f}")  # fmt: skip
             old, new = (best[k]["wall"] for k in sides)
             print(f"{'':10s} {head} is {old / new:.2f}x as fast as {rev.stdout.strip()}")
+            if args.instructions:
+                old, new = (instructions(cmds[k]) for k in sides)
+                print(f"{'':10s} instructions {old / 1e6:.1f}M and {new / 1e6:.1f}M: {old / new:.2f}x")
     return 0
 
 
