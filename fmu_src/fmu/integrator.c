@@ -93,7 +93,7 @@ struct fmu_integrator {
     long steps_checked, reinits_checked; /* the step and re-initialization counts at the last check */
     double t_checked;        /* and its time */
     long switches;           /* FMU_STAT_SOLVER_SWITCHES */
-    double *stiff_work;      /* M_FF and its factor (n x n), one column of M_FF^-1 D (n) */
+    double *stiff_work;      /* damping_rate's factor of M_FF and M_FF^-1 D (n x n each) */
     long stats[FMU_NSTATS]; /* counters summed over the runs before the last re-initialization */
 };
 
@@ -241,9 +241,9 @@ static void err_handler(int code, const char *module, const char *function, char
 /* CVODE's convergence test of its corrector (cvNlsConvTest), for the fixed-point iteration, with the contraction
  * rate kept across steps. CVODE keeps Newton's rate between its linear-solver setups, but restarts it at 1 every
  * step where no linear solver is attached: every step then takes a second iteration to prove its first converged.
- * The map y -> y_pred + gamma f(y) contracts at a rate proportional to gamma: its rate is kept while gamma stays
- * within 30 % of the gamma it was measured at (as Newton's, CVodeSetDeltaGammaMaxLSetup's default), and starts
- * over at 1 beyond that and at every (re)initialization. CRDOWN 0.3 and RDIV 2 are CVODE's. */
+ * The map y -> y_pred + gamma f(y) contracts at a rate proportional to gamma: the rate carries over from step to
+ * step (events' re-initializations included) scaled by the ratio of their gammas, and starts over at 1 where the
+ * integrator restarts (fmu_integrator_restart). CRDOWN 0.3 and RDIV 2 are CVODE's. */
 static int fixed_point_converged(SUNNonlinearSolver nls, N_Vector ycor, N_Vector delta, sunrealtype tol, N_Vector ewt,
                                  void *user)
 {
@@ -399,7 +399,7 @@ int fmu_integrator_create(fmu_instance *fi)
     if (fi->integrator_kind == FMU_INTEGRATOR_ADAMS) {
         /* two CVODEs: fixed-point iteration (integrating first) and Newton (choose_solver) */
         cv->nls_fixed = SUNNonlinSol_FixedPoint(cv->y, 0, cv->ctx);
-        cv->stiff_work = calloc((size_t)n * n + (size_t)n, sizeof(double));
+        cv->stiff_work = calloc(2 * (size_t)n * n, sizeof(double));
         if (!cv->nls_fixed || !cv->stiff_work) return fail(fi, "allocation", -1);
         if ((what = cvode_memory(fi, CV_ADAMS, 1, &cv->mem_spare, &flag)) ||
             (what = cvode_memory(fi, CV_ADAMS, 0, &cv->mem, &flag)))
@@ -414,6 +414,14 @@ int fmu_integrator_create(fmu_instance *fi)
 }
 
 /* ---- Adams' nonlinear solver ------------------------------------------------------------------------ */
+
+/* CVODE's steps since the integrator was created, over all its CVODEs and re-initializations. */
+static long total_steps(const struct fmu_integrator *cv)
+{
+    long nst = 0;
+    CVodeGetNumSteps(cv->mem, &nst);
+    return nst + cv->stats[FMU_STAT_STEPS];
+}
 
 /* Adams integrates with Newton (newton = 1) or fixed-point iteration: the CVODE of that solver becomes the active
  * one, and the next step restarts it. (One CVODE for both would keep a linear solver attached under fixed-point
@@ -442,36 +450,44 @@ static int use_solver(fmu_instance *fi, int newton)
     return 0;
 }
 
+/* M(q) into cv->M, and the Cholesky factor L (nf x nf) of M_FF, the mass matrix of the joints free in the current
+ * mode (neither stuck nor on a stop), whose indices go into free_index. Returns nf, or -1. */
+static int factor_free_mass(fmu_instance *fi, const double *q, int *free_index, double *L)
+{
+    struct fmu_integrator *cv = fi->cv;
+    const int n = fi->n;
+    if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
+    int nf = 0;
+    for (int i = 0; i < n; ++i)
+        if (!fi->stuck[i] && !fi->at_limit[i]) free_index[nf++] = i;
+    for (int a = 0; a < nf; ++a)
+        for (int b = 0; b < nf; ++b) L[a * nf + b] = cv->M[free_index[a] * n + free_index[b]];
+    return chol_factor(L, nf, nf) ? -1 : nf;
+}
+
 /* The arm's damping rate rho = |M_FF^-1 D_F|_inf at (q, qd) in the current mode: D = d tau_f / d qd, the
  * friction's slope on each free joint (viscous, Stribeck and tanh terms), M_FF the free joints' mass matrix. It
  * bounds the fastest decay of qd' = M^-1 (tau - V - G - tau_f(qd)); the arm's other rates (gravity's and
  * the velocity terms' stiffness, sqrt |M^-1 dG/dq| and |M^-1 dV/dqd| ~ |qd|) are slower at an arm's usual speeds. */
 static int damping_rate(fmu_instance *fi, const double *q, const double *qd, double *rho)
 {
-    struct fmu_integrator *cv = fi->cv;
-    const int n = fi->n;
-    int free_[MANIP_MAX_DOF], nf = 0;
-    double d[MANIP_MAX_DOF], row[MANIP_MAX_DOF];
-    *rho = 0.0;
-    for (int i = 0; i < n; ++i)
-        if (!fi->stuck[i] && !fi->at_limit[i]) {
-            d[nf] = fabs(manip_friction_slope(&fi->model->joint[i].friction, fi->friction_model, qd[i], fi->dir[i]));
-            row[nf] = 0.0;
-            free_[nf++] = i;
+    int free_index[MANIP_MAX_DOF];
+    double *L = fi->cv->stiff_work, *X = L + (size_t)fi->n * fi->n;
+    const int nf = factor_free_mass(fi, q, free_index, L);
+    if (nf < 0) return -1;
+    for (int a = 0; a < nf; ++a) /* X = D_F, then M_FF^-1 D_F */
+        for (int b = 0; b < nf; ++b) {
+            const int i = free_index[b];
+            X[a * nf + b] = a != b ? 0.0 : fabs(manip_friction_slope(&fi->model->joint[i].friction,
+                                                                     fi->friction_model, qd[i], fi->dir[i]));
         }
-    if (!nf) return 0;
-    if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
-    double *L = cv->stiff_work, *x = L + (size_t)n * n;
-    for (int a = 0; a < nf; ++a)
-        for (int b = 0; b < nf; ++b) L[a * nf + b] = cv->M[free_[a] * n + free_[b]];
-    if (chol_factor(L, nf, nf)) return -1;
-    for (int b = 0; b < nf; ++b) { /* column b of M_FF^-1 D_F */
-        if (d[b] == 0.0) continue;
-        for (int a = 0; a < nf; ++a) x[a] = a == b ? d[b] : 0.0;
-        chol_solve(L, nf, nf, x);
-        for (int a = 0; a < nf; ++a) row[a] += fabs(x[a]);
+    chol_solve_rows(L, nf, nf, X, nf, nf);
+    *rho = 0.0;
+    for (int a = 0; a < nf; ++a) {
+        double row = 0.0;
+        for (int b = 0; b < nf; ++b) row += fabs(X[a * nf + b]);
+        *rho = fmax(*rho, row);
     }
-    for (int a = 0; a < nf; ++a) *rho = fmax(*rho, row[a]);
     return 0;
 }
 
@@ -488,9 +504,7 @@ static int damping_rate(fmu_instance *fi, const double *q, const double *qd, dou
 static int choose_solver(fmu_instance *fi)
 {
     struct fmu_integrator *cv = fi->cv;
-    long nst = 0;
-    CVodeGetNumSteps(cv->mem, &nst);
-    nst += cv->stats[FMU_STAT_STEPS];
+    const long nst = total_steps(cv);
     if (!cv->mem_spare || nst - cv->steps_checked < FMU_STIFF_STEPS) return 0;
     const double h = (fi->time - cv->t_checked) / (double)(nst - cv->steps_checked); /* the steps' mean */
     cv->steps_checked = nst;
@@ -523,9 +537,7 @@ int fmu_integrator_restart(fmu_instance *fi)
     if (!cv->mem_spare) return 0;
     cv->fp_gamma = 0.0; /* the fixed-point iteration's rate starts over */
     /* Adams starts over with fixed-point iteration, its next check FMU_STIFF_STEPS steps on */
-    long nst = 0;
-    CVodeGetNumSteps(cv->mem, &nst);
-    cv->steps_checked = nst + cv->stats[FMU_STAT_STEPS];
+    cv->steps_checked = total_steps(cv);
     cv->t_checked = fi->time;
     return use_solver(fi, 0);
 }
@@ -618,13 +630,8 @@ static int factor_response(fmu_instance *fi, const double *q)
     struct fmu_integrator *cv = fi->cv;
     const int n = fi->n;
     cv->resp_valid = 0;
-    if (manip_mass_matrix(fi->model, q, cv->M)) return -1;
-    int nf = 0;
-    for (int i = 0; i < n; ++i)
-        if (!fi->stuck[i] && !fi->at_limit[i]) cv->free_index[nf++] = i;
-    for (int a = 0; a < nf; ++a)
-        for (int b = 0; b < nf; ++b) cv->L_resp[a * nf + b] = cv->M[cv->free_index[a] * n + cv->free_index[b]];
-    if (chol_factor(cv->L_resp, nf, nf)) return -1;
+    const int nf = factor_free_mass(fi, q, cv->free_index, cv->L_resp);
+    if (nf < 0) return -1;
     cv->nfree = nf;
     for (int l = 0; l < n; ++l) { /* row l of T: M_FF^-1 M_Fl, M being symmetric (stuck rows: modes_hold's) */
         double *T = cv->T_resp + (size_t)l * n, t[MANIP_MAX_DOF];
@@ -785,13 +792,14 @@ static void absorb_input_jump(fmu_instance *fi, const input_step *js)
     ++fi->cv->jumps;
 }
 
-/* CVODE returned tret from within its last step [t_n - h, t_n], a step of this communication step's. */
-static int within_last_step(const fmu_instance *fi, double tret, double t_end)
+/* CVODE returned tret from within its last step [t_n - h, t_n] (into *tn, *hu), a step of this communication
+ * step's. */
+static int within_last_step(const fmu_instance *fi, double tret, double t_end, sunrealtype *tn, sunrealtype *hu)
 {
-    sunrealtype tn = 0.0, hu = 0.0;
-    if (CVodeGetCurrentTime(fi->cv->mem, &tn) || CVodeGetLastStep(fi->cv->mem, &hu)) return 0;
+    *tn = *hu = 0.0;
+    if (CVodeGetCurrentTime(fi->cv->mem, tn) || CVodeGetLastStep(fi->cv->mem, hu)) return 0;
     const double span = t_end - fi->time, fuzz = 1e-12 * (fabs(t_end) + span);
-    return isfinite(tn) && hu > 0.0 && hu <= span + fuzz && tret <= tn + fuzz && tret >= tn - hu - fuzz;
+    return isfinite(*tn) && *hu > 0.0 && *hu <= span + fuzz && tret <= *tn + fuzz && tret >= *tn - *hu - fuzz;
 }
 
 fmu_status fmu_integrate(fmu_instance *fi, double t_end, double *last_time)
@@ -843,12 +851,10 @@ retry:;
             if (last_time) *last_time = fi->time;
             return FMU_DISCARD;
         }
-        if (!within_last_step(fi, tret, t_end)) {
+        sunrealtype tn, hu;
+        if (!within_last_step(fi, tret, t_end, &tn, &hu)) {
             /* an overflowing motion can leave CVODE's step size at 0 or beyond any bound, and CVODE then returns
              * a time its last step did not reach, with a state it could not interpolate */
-            sunrealtype tn = 0.0, hu = 0.0;
-            CVodeGetCurrentTime(cv->mem, &tn);
-            CVodeGetLastStep(cv->mem, &hu);
             fmu_log(fi, FMU_DISCARD, LOG_STATUS_DISCARD, "CVODE lost its step size (h = %g at t = %.9g) and returned "
                     "t = %.9g in the step [%.9g, %.9g]: step discarded", (double)hu, (double)tn, (double)tret,
                     fi->time, t_end);
